@@ -12,7 +12,7 @@
 //! in the guest. `cargo xtask guest-script FILE` boots the same guest and runs FILE (as root, in the host root);
 //! it is how the committed candump fixture was recorded.
 //!
-//! `cargo xtask soak [--seconds 60] [--senders N] [--sources N] [--fifo-priority P]` floods the simulated machine's
+//! `cargo xtask soak [--seconds 60] [--senders N] [--sources N] [--flood-cpus LIST|all] [--fifo-priority P]` floods the simulated machine's
 //! operator link on loopback while an operator drives it, and prints what the operator kept
 //! (see [`soak`]).
 
@@ -246,7 +246,7 @@ fn main() -> ExitCode {
                 Err(e) => {
                     eprintln!("xtask soak: {e}");
                     eprintln!(
-                        "usage: cargo xtask soak [--seconds 60] [--senders N] [--sources N] [--fifo-priority P]"
+                        "usage: cargo xtask soak [--seconds 60] [--senders N] [--sources N] [--flood-cpus LIST|all] [--fifo-priority P]"
                     );
                     return ExitCode::from(2);
                 }

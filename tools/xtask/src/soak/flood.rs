@@ -26,6 +26,8 @@ use crate::XtaskError;
 const BATCH: usize = 64;
 /// Pre-built junk datagrams of each generated kind, per thread.
 const POOL: usize = 4096;
+/// Core numbers `--flood-cpus` accepts are below this (the size of the kernel's `cpu_set_t`).
+pub const MAX_CPUS: usize = libc::CPU_SETSIZE as usize;
 /// How many of the operator's recent datagrams are kept for replay.
 pub const REPLAY_RING: usize = 16;
 
@@ -107,11 +109,13 @@ pub struct Flood {
 
 impl Flood {
     /// Start `senders` threads flooding `target` from `sources` loopback addresses (127.0.0.2
-    /// upwards, plus one socket on 127.0.0.1, the operator's address).
+    /// upwards, plus one socket on 127.0.0.1, the operator's address), pinned to `cpus` (any
+    /// core when empty).
     pub fn start(
         target: SocketAddr,
         senders: usize,
         sources: u16,
+        cpus: &[usize],
         replays: Arc<ReplayRing>,
     ) -> Result<Self, XtaskError> {
         let mut sockets: Vec<UdpSocket> = Vec::new();
@@ -134,13 +138,37 @@ impl Flood {
         }
         let mut threads = Vec::new();
         for (n, own) in per_thread.into_iter().enumerate() {
-            let (stop, counts, replays) =
+            let (thread_stop, counts, replays) =
                 (Arc::clone(&stop), Arc::clone(&counts), Arc::clone(&replays));
+            let (pinned_tx, pinned_rx) = std::sync::mpsc::channel();
+            let thread_cpus = cpus.to_vec();
             let thread = std::thread::Builder::new()
                 .name(format!("soak-flood-{n}"))
-                .spawn(move || send_loop(&own, n as u64, &stop, &counts, &replays))
+                .spawn(move || {
+                    let pinned = pin_to(&thread_cpus);
+                    let ok = pinned.is_ok();
+                    let _ = pinned_tx.send(pinned);
+                    if ok {
+                        send_loop(&own, n as u64, &thread_stop, &counts, &replays);
+                    }
+                })
                 .map_err(|e| XtaskError::io("starting a flood thread".into(), e))?;
             threads.push(thread);
+            match pinned_rx.recv() {
+                Ok(Ok(())) => {}
+                Ok(Err(e)) => {
+                    stop.store(true, Ordering::Relaxed);
+                    return Err(XtaskError::io(
+                        format!("pinning a flood thread to cores {cpus:?}"),
+                        e,
+                    ));
+                }
+                Err(_) => {
+                    return Err(XtaskError::Setup(
+                        "a flood thread ended before it started".into(),
+                    ));
+                }
+            }
         }
         Ok(Self {
             stop,
@@ -188,6 +216,26 @@ fn pools(seed: u64) -> (Vec<[u8; DATAGRAM_LEN]>, Vec<[u8; DATAGRAM_LEN]>) {
         })
         .collect();
     (random, signed)
+}
+
+/// Pin the calling thread to `cpus` (nothing to do when empty).
+fn pin_to(cpus: &[usize]) -> std::io::Result<()> {
+    if cpus.is_empty() {
+        return Ok(());
+    }
+    // SAFETY: an all-zero cpu_set_t is the empty set; CPU_SET is given indices below
+    // CPU_SETSIZE (checked by the option's parser and here); sched_setaffinity(0, ..) applies to
+    // the calling thread and only reads the set.
+    unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        for &cpu in cpus.iter().filter(|&&c| c < MAX_CPUS) {
+            libc::CPU_SET(cpu, &mut set);
+        }
+        if libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) != 0 {
+            return Err(std::io::Error::last_os_error());
+        }
+    }
+    Ok(())
 }
 
 /// The flood threads' nice value (the lowest priority).

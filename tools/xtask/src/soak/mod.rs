@@ -1,5 +1,5 @@
-//! `cargo xtask soak [--seconds 60] [--senders N] [--sources N] [--fifo-priority P]`: the operator
-//! link under a flood.
+//! `cargo xtask soak [--seconds 60] [--senders N] [--sources N] [--flood-cpus LIST|all]
+//! [--fifo-priority P]`: the operator link under a flood.
 //!
 //! Builds the release `drivebus`, starts the simulated machine (`drivebus run --mission none
 //! --json`), and while a legitimate operator signs and sends real commands at 20 Hz (enable held,
@@ -7,7 +7,11 @@
 //! threads can send it, from `--sources` loopback addresses (127.0.0.2 upwards, and the
 //! operator's own 127.0.0.1): random bytes, wrong-key signed datagrams, replays of the operator's
 //! datagrams. `--fifo-priority P` is passed on to `drivebus run` (the cycle thread on SCHED_FIFO,
-//! as a machine would run it; needs the privilege). Then it prints what the operator kept (commands accepted, from the run's report),
+//! as a machine would run it; needs the privilege). `--flood-cpus` pins the sender threads, and with
+//! them the kernel's delivery of their loopback traffic (softirq work done on the sending core), to
+//! those cores: by default the last core of a machine with more than one, as a machine confines its
+//! network interrupts (IRQ affinity, RSS) to the cores its real-time work does not need; `all`
+//! leaves them unpinned. Then it prints what the operator kept (commands accepted, from the run's report),
 //! the junk sent and dropped by reason, the cycle's start lateness, and any stop. Loopback only.
 //!
 //! Timeline (from the moment the run prints the operator address, which is when its cycle
@@ -58,16 +62,24 @@ pub struct SoakArgs {
     pub sources: u16,
     /// `drivebus run --fifo-priority`.
     pub fifo_priority: Option<u8>,
+    /// The cores the flood threads (and their loopback delivery) run on; empty: any core.
+    pub flood_cpus: Vec<usize>,
 }
 
 impl SoakArgs {
     /// Parse `--seconds N --senders N --sources N` (all optional).
     pub fn parse(args: &[String]) -> Result<Self, String> {
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
         let mut out = Self {
             seconds: 60,
-            senders: std::thread::available_parallelism().map_or(2, |n| n.get()),
+            senders: cores.max(2),
             sources: 64,
             fifo_priority: None,
+            flood_cpus: if cores > 1 {
+                vec![cores - 1]
+            } else {
+                Vec::new()
+            },
         };
         let mut it = args.iter();
         while let Some(flag) = it.next() {
@@ -78,6 +90,7 @@ impl SoakArgs {
                 "--senders" => out.senders = value.parse().map_err(bad)?,
                 "--sources" => out.sources = value.parse().map_err(bad)?,
                 "--fifo-priority" => out.fifo_priority = Some(value.parse().map_err(bad)?),
+                "--flood-cpus" => out.flood_cpus = parse_cpu_list(value)?,
                 _ => return Err(format!("unknown option {flag}")),
             }
         }
@@ -92,6 +105,33 @@ impl SoakArgs {
         }
         Ok(out)
     }
+}
+
+/// `all`, or a comma-separated list of core numbers and ranges (`1`, `0,2-3`), as `taskset -c`.
+fn parse_cpu_list(text: &str) -> Result<Vec<usize>, String> {
+    if text == "all" {
+        return Ok(Vec::new());
+    }
+    let mut cpus = Vec::new();
+    for part in text.split(',') {
+        let bad = || {
+            format!("--flood-cpus {text}: `{part}` is not a core number or range (e.g. 1 or 0-3)")
+        };
+        let (first, last) = match part.split_once('-') {
+            Some((a, b)) => (a.parse().map_err(|_| bad())?, b.parse().map_err(|_| bad())?),
+            None => {
+                let n: usize = part.parse().map_err(|_| bad())?;
+                (n, n)
+            }
+        };
+        if first > last || last >= flood::MAX_CPUS {
+            return Err(bad());
+        }
+        cpus.extend(first..=last);
+    }
+    cpus.sort_unstable();
+    cpus.dedup();
+    Ok(cpus)
 }
 
 /// The 20 Hz operator: signs and sends, keeps its datagrams for the flood to replay.
@@ -298,7 +338,7 @@ pub fn run(cargo: &str, root: &Path, target: &Path, args: &SoakArgs) -> Result<b
     std::thread::sleep(WARMUP);
     let pid = run.child.id();
     let receiver_cpu_before = thread_cpu_s(pid, "operator-link");
-    let flood = Flood::start(addr, args.senders, args.sources, replays)?;
+    let flood = Flood::start(addr, args.senders, args.sources, &args.flood_cpus, replays)?;
     std::thread::sleep(flood_for);
     let (flooded, counts) = flood.stop();
     let receiver_cpu_s = receiver_cpu_before
@@ -328,10 +368,22 @@ pub fn run(cargo: &str, root: &Path, target: &Path, args: &SoakArgs) -> Result<b
     let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
     println!(
         "soak: {} s flood of the operator link {addr} from {} source addresses (127.0.0.1 and \
-         127.0.0.2 upwards) by {} sender threads on {cores} cores, operator at {OPERATOR_RATE_HZ} Hz",
+         127.0.0.2 upwards) by {} sender threads on {}, {cores} cores in all, operator at {OPERATOR_RATE_HZ} Hz",
         args.seconds,
         u32::from(args.sources) + 1,
-        args.senders
+        args.senders,
+        if args.flood_cpus.is_empty() {
+            "any core".to_owned()
+        } else {
+            format!(
+                "core(s) {}",
+                args.flood_cpus
+                    .iter()
+                    .map(ToString::to_string)
+                    .collect::<Vec<_>>()
+                    .join(",")
+            )
+        }
     );
     println!(
         "operator: sent {operator_sent} (failed sends {operator_errors}), accepted {} ({kept:.2} %), \
@@ -430,12 +482,19 @@ mod tests {
         ]))
         .unwrap();
         assert_eq!((a.seconds, a.senders, a.fifo_priority), (5, 3, Some(80)));
+        let a = SoakArgs::parse(&args(&["--flood-cpus", "0,2-3,2"])).unwrap();
+        assert_eq!(a.flood_cpus, [0, 2, 3]);
+        let a = SoakArgs::parse(&args(&["--flood-cpus", "all"])).unwrap();
+        assert!(a.flood_cpus.is_empty());
         for bad in [
             &["--seconds"][..],
             &["--seconds", "0"],
             &["--seconds", "x"],
             &["--senders", "0"],
             &["--flood", "1"],
+            &["--flood-cpus", "x"],
+            &["--flood-cpus", "3-1"],
+            &["--flood-cpus", "1,"],
         ] {
             assert!(SoakArgs::parse(&args(bad)).is_err(), "{bad:?}");
         }
