@@ -14,10 +14,9 @@
 //! attribute that went away. The simulated lines have no failure injection; their refusals are
 //! covered.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use std::path::Path;
 
+use drivebus_alloc_count::CountingLog;
 use drivebus_drivers::mrj4::io::counter::{CounterConfig, CounterEncoder};
 use drivebus_drivers::mrj4::io::iio_dac::{IioDac, IioDacConfig};
 use drivebus_drivers::mrj4::io::pwm::{PwmPulseConfig, PwmPulseTrain, SecondLine};
@@ -26,81 +25,14 @@ use drivebus_drivers::mrj4::io::{
     AnalogOut, EncoderIn, EncoderScaling, FastIoError, PulseTrainOut, VoltRange, fake_sysfs,
 };
 use drivebus_drivers::mrj4::settings::{GearSettings, PulseForm};
-use tracing::span::{Attributes, Id, Record};
-use tracing::{Event, Metadata, Subscriber};
-
-struct Counting;
-
-thread_local! {
-    /// Counting is on only on the measuring thread, inside `counted`.
-    static COUNTING: Cell<bool> = const { Cell::new(false) };
-    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
-    static LOG_EVENTS: Cell<u64> = const { Cell::new(0) };
-}
-
-fn note_allocation() {
-    let _ = COUNTING.try_with(|on| {
-        if on.get() {
-            let _ = ALLOCATIONS.try_with(|n| n.set(n.get() + 1));
-        }
-    });
-}
-
-// SAFETY: forwards every call to the system allocator unchanged; only counts.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        note_allocation();
-        // SAFETY: same contract as the caller's.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        note_allocation();
-        // SAFETY: same contract as the caller's.
-        unsafe { System.alloc_zeroed(layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        note_allocation();
-        // SAFETY: same contract as the caller's.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: same contract as the caller's.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
 
 #[global_allocator]
-static ALLOCATOR: Counting = Counting;
-
-/// A log subscriber that counts the events logged on this thread while counting is on.
-struct CountingLog;
-
-impl Subscriber for CountingLog {
-    fn enabled(&self, _: &Metadata<'_>) -> bool {
-        true
-    }
-    fn new_span(&self, _: &Attributes<'_>) -> Id {
-        Id::from_u64(1)
-    }
-    fn record(&self, _: &Id, _: &Record<'_>) {}
-    fn record_follows_from(&self, _: &Id, _: &Id) {}
-    fn event(&self, _: &Event<'_>) {
-        if COUNTING.with(Cell::get) {
-            LOG_EVENTS.with(|n| n.set(n.get() + 1));
-        }
-    }
-    fn enter(&self, _: &Id) {}
-    fn exit(&self, _: &Id) {}
-}
+static ALLOCATOR: drivebus_alloc_count::CountingAllocator = drivebus_alloc_count::CountingAllocator;
 
 /// Run `f` with counting on; returns its result, the allocations and the log events it made.
 fn counted<T>(f: impl FnOnce() -> T) -> (T, u64, u64) {
-    ALLOCATIONS.with(|n| n.set(0));
-    LOG_EVENTS.with(|n| n.set(0));
-    COUNTING.with(|on| on.set(true));
-    let out = f();
-    COUNTING.with(|on| on.set(false));
-    (out, ALLOCATIONS.with(Cell::get), LOG_EVENTS.with(Cell::get))
+    let m = drivebus_alloc_count::measure(f);
+    (m.value, m.allocations, m.log_events)
 }
 
 /// Assert that one counted call allocated and logged nothing.

@@ -5,8 +5,6 @@
 //! conflict (0.6 Address replies with two serials), heartbeats much faster than their period,
 //! a late reply, host frames and bus error frames.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use std::sync::Arc;
 use std::time::Duration;
 
@@ -20,51 +18,12 @@ use drivebus_protocol::odrive::can::{
     AxisState, Codec, Dialect, Message, NodeId, ODriveError06, ProcedureResult,
 };
 
-struct Counting;
-
-thread_local! {
-    /// Counting is on only on the measuring thread, inside `count_allocs`.
-    static ACTIVE: Cell<bool> = const { Cell::new(false) };
-    static COUNT: Cell<usize> = const { Cell::new(0) };
-}
-
-fn note() {
-    let _ = ACTIVE.try_with(|a| {
-        if a.get() {
-            let _ = COUNT.try_with(|c| c.set(c.get() + 1));
-        }
-    });
-}
-
-// SAFETY: forwards to the system allocator; only bumps a thread-local counter besides.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        note();
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        note();
-        unsafe { System.alloc_zeroed(layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        note();
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static ALLOCATOR: drivebus_alloc_count::CountingAllocator = drivebus_alloc_count::CountingAllocator;
 
-/// Run `f` and return its result and how many allocations it made on this thread.
-fn count_allocs<T>(f: impl FnOnce() -> T) -> (T, usize) {
-    COUNT.with(|c| c.set(0));
-    ACTIVE.with(|a| a.set(true));
-    let out = f();
-    ACTIVE.with(|a| a.set(false));
-    (out, COUNT.with(|c| c.get()))
+/// Run `f`; its result and how many allocations it made on this thread.
+fn count_allocs<T>(f: impl FnOnce() -> T) -> (T, u64) {
+    drivebus_alloc_count::allocations(f)
 }
 
 fn n(id: u8) -> NodeId {

@@ -1,59 +1,17 @@
 //! Encode and decode do not allocate: a counting global allocator sees no allocation while a
 //! mixed stream of frames is decoded and setpoints are encoded (issue 2, "no allocation").
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-
 use drivebus_protocol::CanFrame;
 use drivebus_protocol::odrive::can::{
     AxisState, Cmd, Codec, Dialect, Message, NodeId, RequestStyle,
 };
 
-struct Counting;
-
-thread_local! {
-    /// Counting is on only on the measuring thread, inside `count_allocs`.
-    static ACTIVE: Cell<bool> = const { Cell::new(false) };
-    static COUNT: Cell<usize> = const { Cell::new(0) };
-}
-
-fn note() {
-    let _ = ACTIVE.try_with(|a| {
-        if a.get() {
-            let _ = COUNT.try_with(|c| c.set(c.get() + 1));
-        }
-    });
-}
-
-// SAFETY: forwards to the system allocator; only bumps a thread-local counter besides.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        note();
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        note();
-        unsafe { System.alloc_zeroed(layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        note();
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static ALLOCATOR: drivebus_alloc_count::CountingAllocator = drivebus_alloc_count::CountingAllocator;
 
 /// Run `f` and return how many allocations it made on this thread.
-fn count_allocs(f: impl FnOnce()) -> usize {
-    COUNT.with(|c| c.set(0));
-    ACTIVE.with(|a| a.set(true));
-    f();
-    ACTIVE.with(|a| a.set(false));
-    COUNT.with(|c| c.get())
+fn count_allocs(f: impl FnOnce()) -> u64 {
+    drivebus_alloc_count::measure(f).allocations
 }
 
 #[test]

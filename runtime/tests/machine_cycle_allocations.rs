@@ -7,9 +7,7 @@
 //! (undecodable frames, frames from unknown nodes, a second device answering for a configured
 //! node id, bus error frames) written by a second socket on the virtual bus.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-
+use drivebus_alloc_count::CountingLog;
 use drivebus_drivers::can::{CanBus, ErrorClass, ErrorFrame, VirtualBus, VirtualSocket};
 use drivebus_protocol::CanFrame;
 use drivebus_protocol::frame::new_extended;
@@ -21,75 +19,9 @@ use drivebus_runtime::forklift::runner::{
 };
 use drivebus_runtime::operator::OperatorIntent;
 use drivebus_runtime::safety::StopState;
-use tracing::span::{Attributes, Id, Record};
-use tracing::{Event, Metadata, Subscriber};
-
-struct Counting;
-
-thread_local! {
-    static COUNTING: Cell<bool> = const { Cell::new(false) };
-    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
-    static LOG_EVENTS: Cell<u64> = const { Cell::new(0) };
-}
-
-/// A log subscriber that counts the events logged on this thread while counting is on.
-struct CountingLog;
-
-impl Subscriber for CountingLog {
-    fn enabled(&self, _: &Metadata<'_>) -> bool {
-        true
-    }
-    fn new_span(&self, _: &Attributes<'_>) -> Id {
-        Id::from_u64(1)
-    }
-    fn record(&self, _: &Id, _: &Record<'_>) {}
-    fn record_follows_from(&self, _: &Id, _: &Id) {}
-    fn event(&self, _: &Event<'_>) {
-        if COUNTING.with(Cell::get) {
-            LOG_EVENTS.with(|n| n.set(n.get() + 1));
-        }
-    }
-    fn enter(&self, _: &Id) {}
-    fn exit(&self, _: &Id) {}
-}
-
-// SAFETY: forwards every call to the system allocator unchanged; only counts.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if COUNTING.with(Cell::get) {
-            ALLOCATIONS.with(|a| a.set(a.get() + 1));
-        }
-        // SAFETY: same contract as the caller's.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: same contract as the caller's.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if COUNTING.with(Cell::get) {
-            ALLOCATIONS.with(|a| a.set(a.get() + 1));
-        }
-        // SAFETY: same contract as the caller's.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
 
 #[global_allocator]
-static ALLOCATOR: Counting = Counting;
-
-fn counted<T>(f: impl FnOnce() -> T) -> (T, u64) {
-    ALLOCATIONS.with(|a| a.set(0));
-    COUNTING.with(|c| c.set(true));
-    let out = f();
-    COUNTING.with(|c| c.set(false));
-    (out, ALLOCATIONS.with(Cell::get))
-}
-
-/// Events logged on this thread while counting, so far.
-fn logged() -> u64 {
-    LOG_EVENTS.with(Cell::get)
-}
+static ALLOCATOR: drivebus_alloc_count::CountingAllocator = drivebus_alloc_count::CountingAllocator;
 
 /// A second device on the bus writing bad traffic, some every cycle.
 struct BadTraffic {
@@ -198,8 +130,8 @@ fn run_counted(
     cycles: u32,
     mut traffic: Option<&mut BadTraffic>,
     mut each: impl FnMut(u32, &CycleSnapshot),
-) -> u64 {
-    let mut allocations = 0;
+) -> (u64, u64) {
+    let (mut allocations, mut logs) = (0, 0);
     for i in 0..cycles {
         if let Some(t) = traffic.as_deref_mut() {
             if i == 100 {
@@ -209,37 +141,37 @@ fn run_counted(
                 t.cycle(i);
             }
         }
-        let mut n = 0;
+        let (mut n, mut k) = (0, 0);
         let snap = run.step_wrapped(|cycle| {
-            let (snap, k) = counted(cycle);
-            n = k;
-            snap
+            let m = drivebus_alloc_count::measure(cycle);
+            (n, k) = (m.allocations, m.log_events);
+            m.value
         });
+        logs += k;
         if i >= COUNT_FROM {
             allocations += n;
         }
         each(i, &snap);
     }
-    allocations
+    (allocations, logs)
 }
 
 #[test]
 fn the_running_cycle_does_not_allocate() {
     let _log = tracing::subscriber::set_default(CountingLog);
     // The counters count.
-    let (v, n) = counted(|| vec![1u8; 3]);
-    assert_eq!((v.len(), n), (3, 1));
-    counted(|| tracing::warn!("counted"));
-    assert_eq!(logged(), 1);
-    LOG_EVENTS.with(|n| n.set(0));
+    let m = drivebus_alloc_count::measure(|| vec![1u8; 3]);
+    assert_eq!((m.value.len(), m.allocations), (3, 1));
+    let m = drivebus_alloc_count::measure(|| tracing::warn!("counted"));
+    assert_eq!(m.log_events, 1);
     let mut run = runner(Box::new(rectangle_drive));
-    let allocations = run_counted(&mut run, 2000, None, |_, _| {});
+    let (allocations, logs) = run_counted(&mut run, 2000, None, |_, _| {});
     let last = run.machine().last();
     assert_eq!(last.state, Some(StopState::Running));
     assert!(last.lift_ready);
     assert!(last.wheel_speed_rad_s.iter().any(|w| w.abs() > 1.0));
     assert_eq!(
-        (allocations, logged()),
+        (allocations, logs),
         (0, 0),
         "(allocations, log events) in 1500 running cycles"
     );
@@ -250,8 +182,7 @@ fn the_cycle_neither_allocates_nor_logs_with_bad_traffic_on_the_bus() {
     let _log = tracing::subscriber::set_default(CountingLog);
     let mut run = runner(Box::new(rectangle_drive));
     let mut traffic = BadTraffic::new(run.plant().medium(), true);
-    let allocations = run_counted(&mut run, 2000, Some(&mut traffic), |_, _| {});
-    let logs = logged();
+    let (allocations, logs) = run_counted(&mut run, 2000, Some(&mut traffic), |_, _| {});
     // The traffic reached the receive loop (before the counted cycles the bus carried only the
     // devices' own frames and the 64 error frames that sized the queues) ...
     let rx = run.machine().counts().receive;
@@ -315,7 +246,7 @@ fn the_stop_reset_and_re_arm_paths_do_not_allocate() {
     // configured node: it would answer the reset for the real one).
     let mut traffic = BadTraffic::new(run.plant().medium(), false);
     let mut states_seen = Vec::with_capacity(8);
-    let allocations = run_counted(&mut run, 3500, Some(&mut traffic), |_, snap| {
+    let (allocations, logs) = run_counted(&mut run, 3500, Some(&mut traffic), |_, snap| {
         if states_seen.last() != Some(&snap.state) {
             states_seen.push(snap.state);
         }
@@ -335,7 +266,7 @@ fn the_stop_reset_and_re_arm_paths_do_not_allocate() {
     assert!(run.machine().last().lift_ready);
     assert!(run.machine().last().axes_armed);
     assert_eq!(
-        (allocations, logged()),
+        (allocations, logs),
         (0, 0),
         "(allocations, log events) in 3000 cycles through stop, reset and re-arm with bad traffic"
     );
@@ -353,7 +284,7 @@ fn the_cycle_does_not_allocate_when_the_can_interface_goes_down() {
     let bus = run.plant().medium().clone();
     // Down at cycle 1000: every receive reports it once, every send (setpoints, the Estop of
     // the stop it ends in) fails with `InterfaceDown`.
-    let allocations = run_counted(&mut run, 2000, None, |i, _| {
+    let (allocations, logs) = run_counted(&mut run, 2000, None, |i, _| {
         if i == 1000 {
             bus.set_down();
         }
@@ -362,7 +293,7 @@ fn the_cycle_does_not_allocate_when_the_can_interface_goes_down() {
     assert!(c.tx_errors > 0 && c.rx_errors > 0, "{c:?}");
     assert_eq!(stop_name(&run), Some("heartbeat_stale"));
     assert_eq!(
-        (allocations, logged()),
+        (allocations, logs),
         (0, 0),
         "(allocations, log events) in 1500 cycles, the CAN interface down for the last 1000"
     );
@@ -374,14 +305,14 @@ fn the_cycle_does_not_allocate_when_an_amplifier_falls_silent() {
     let mut run = runner(Box::new(rectangle_drive));
     let station = std::sync::Arc::clone(&run.plant().stations()[1]);
     // Station 1 stops answering at cycle 1000: the status it reported last goes stale.
-    let allocations = run_counted(&mut run, 1500, None, |i, _| {
+    let (allocations, logs) = run_counted(&mut run, 1500, None, |i, _| {
         if i == 1000 {
             drivebus_drivers::sim::mrj4::lock(&station).faults.silent = true;
         }
     });
     assert_eq!(stop_name(&run), Some("amplifier_silent"));
     assert_eq!(
-        (allocations, logged()),
+        (allocations, logs),
         (0, 0),
         "(allocations, log events) in 1000 cycles, station 1 silent for the last 500"
     );
@@ -418,7 +349,7 @@ fn identification_sessions_neither_allocate_nor_log() {
         run.machine_mut().start_ident(session).expect("start");
         let mut ended = None;
         // Travel 10 mm at 5 mm/s, settle 1 s, excite 2.5 s: well within 7 s.
-        let allocations = run_counted(&mut run, 7000, None, |_, _| {
+        let (allocations, logs) = run_counted(&mut run, 7000, None, |_, _| {
             if ended.is_none() {
                 ended = end.try_take();
             }
@@ -429,7 +360,7 @@ fn identification_sessions_neither_allocate_nor_log() {
         };
         assert!(record.len() + 2 >= plan.cycles(), "{}", record.len());
         assert_eq!(
-            (allocations, logged()),
+            (allocations, logs),
             (0, 0),
             "{:?}: (allocations, log events) in the session's cycles",
             plan.kind()

@@ -2,8 +2,11 @@
 
 mod cmd;
 mod error;
+
+/// The unit tests' allocator: measures the peak heap of a closure (`replay`'s bounded memory).
 #[cfg(test)]
-mod test_alloc;
+#[global_allocator]
+static ALLOCATOR: drivebus_alloc_count::CountingAllocator = drivebus_alloc_count::CountingAllocator;
 
 use clap::{Parser, Subcommand};
 

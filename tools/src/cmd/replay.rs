@@ -623,7 +623,7 @@ mod tests {
         let path = log_file("memory", 30_000);
         let log_bytes = std::fs::metadata(&path).unwrap().len();
         let map = map(&["vcan0=can0", "vcan1=can1"]);
-        let (result, peak_bytes) = crate::test_alloc::peak_heap(|| {
+        let measured = drivebus_alloc_count::measure(|| {
             let mut log = Log::open(&path)?;
             let checked = check(&mut log, &map, 1e6)?;
             let period = checked
@@ -634,7 +634,8 @@ mod tests {
             Ok::<_, ToolError>((checked, played))
         });
         let _ = std::fs::remove_file(&path);
-        let (checked, played) = result.unwrap();
+        let peak_bytes = measured.peak_bytes;
+        let (checked, played) = measured.value.unwrap();
         assert_eq!(checked.timeline.frames, 60_000);
         assert_eq!(checked.timeline.error_frames, 30_000);
         assert_eq!(
