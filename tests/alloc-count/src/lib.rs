@@ -151,7 +151,7 @@ mod tests {
 
     #[test]
     fn counts_allocations_and_peak_bytes_of_the_closure_only() {
-        let before = vec![1u8; 64];
+        let before = [1u8; 64];
         let m = measure(|| {
             let a = vec![0u8; 1 << 20];
             drop(a);
