@@ -13,6 +13,7 @@ pub mod control;
 pub mod forklift;
 pub mod ident;
 pub mod operator;
+pub mod plot;
 pub mod safety;
 pub mod schedule;
 pub mod twin;

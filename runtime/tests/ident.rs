@@ -306,10 +306,10 @@ fn outputs_follow_the_schema_and_the_snippet_sets_the_nominal_models() {
             assert!(p.model_deg.unwrap() < 0.0 && p.model_deg.unwrap() > -90.0);
         }
     }
-    let files = report_files(&plan, &id);
+    let files = report_files(&plan, &id).expect("report files");
     let names: Vec<&str> = files.iter().map(|(n, _)| n.as_str()).collect();
-    assert!(names.contains(&"bode_wheel_FL_magnitude.svg"), "{names:?}");
-    assert!(names.contains(&"bode_wheel_RR_phase.svg"), "{names:?}");
+    assert!(names.contains(&"bode_wheel_FL.svg"), "{names:?}");
+    assert!(names.contains(&"bode_wheel_RR.svg"), "{names:?}");
     assert!(names.contains(&"nominal.toml") && names.contains(&"ident.txt"));
     let summary = text(&plan, &id);
     println!(

@@ -14,6 +14,7 @@ use drivebus_drivers::odrive::OdriveError;
 use drivebus_drivers::serial::SerialError;
 use drivebus_runtime::forklift::ConfigError;
 use drivebus_runtime::operator::{KeyError, LinkError as OperatorLinkError};
+use drivebus_runtime::plot::PlotError;
 use thiserror::Error;
 
 /// Everything a `drivebus` subcommand can fail with.
@@ -60,6 +61,13 @@ impl ToolError {
         } else {
             ToolError::Failed(e.to_string())
         }
+    }
+}
+
+impl From<PlotError> for ToolError {
+    /// A plot that cannot be drawn is a failure of the command, not of its input.
+    fn from(e: PlotError) -> Self {
+        ToolError::Failed(e.to_string())
     }
 }
 

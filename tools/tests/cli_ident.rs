@@ -57,8 +57,8 @@ fn ident_lift_sim_config_json_is_the_schema_and_the_report_has_plots_and_the_sni
         "{stderr}"
     );
     for file in [
-        "bode_lift_master_magnitude.svg",
-        "bode_lift_slave_phase.svg",
+        "bode_lift_master.svg",
+        "bode_lift_slave.svg",
         "ident.txt",
         "ident.json",
         "nominal.toml",
@@ -78,8 +78,16 @@ fn ident_lift_sim_config_json_is_the_schema_and_the_report_has_plots_and_the_sni
         lift["nominal_damping"].as_float().is_some_and(|x| x > 0.0),
         "{snippet}"
     );
-    let svg = std::fs::read_to_string(report.join("bode_lift_master_magnitude.svg")).expect("svg");
-    assert!(svg.contains("<svg") && svg.contains("measured") && svg.contains("fitted"));
+    let svg = std::fs::read_to_string(report.join("bode_lift_master.svg")).expect("svg");
+    for text in [
+        "measured",
+        "fitted P(s)",
+        "frequency (Hz)",
+        "magnitude (dB)",
+        "phase (deg)",
+    ] {
+        assert!(svg.contains(text), "{text}: {svg}");
+    }
 }
 
 #[test]

@@ -10,7 +10,7 @@ use super::analysis::{BodePoint, ChannelResult, Identification, Outcome};
 use super::chirp::Sweep;
 use super::model::PlantKind;
 use super::plan::IdentPlan;
-use crate::twin::output::{Series, colour, svg_plot};
+use crate::plot::{Axis, Figure, Panel, PlotError, Trace};
 
 /// The JSON schema version.
 pub const SCHEMA: u32 = 1;
@@ -237,62 +237,61 @@ fn comment(unit: &str) -> String {
     }
 }
 
-/// The Bode plots, two per channel (magnitude and phase against log10 of the frequency):
-/// measured, the fitted model as the record sees it (ZOH at the loop rate) and the fitted
-/// continuous model. `(file name, SVG)` pairs.
-pub fn bode_plots(id: &Identification) -> Vec<(String, String)> {
+/// The Bode plots, one figure per channel (magnitude over phase against the frequency on a
+/// log axis): measured, the fitted model as the record sees it (ZOH at the loop rate) and the
+/// fitted continuous model. `(file name, SVG)` pairs.
+pub fn bode_plots(id: &Identification) -> Result<Vec<(String, String)>, PlotError> {
     let mut files = Vec::new();
     for ch in &id.channels {
-        let lg = |f: f64| f.log10();
         let pts = |get: &dyn Fn(&BodePoint) -> Option<f64>| -> Vec<(f64, f64)> {
             ch.bode
                 .iter()
-                .filter_map(|p| get(p).map(|v| (lg(p.f_hz), v)))
+                .filter_map(|p| get(p).map(|v| (p.f_hz, v)))
                 .collect()
         };
         let three = |measured: fn(&BodePoint) -> f64,
                      fitted: fn(&BodePoint) -> Option<f64>,
                      model: fn(&BodePoint) -> Option<f64>| {
-            [
-                ("measured", pts(&|p| Some(measured(p)))),
-                ("fitted (sampled)", pts(&|p| fitted(p))),
-                ("fitted P(s)", pts(&|p| model(p))),
+            vec![
+                Trace::measured("measured", pts(&|p| Some(measured(p)))),
+                Trace::measured("fitted (sampled)", pts(&|p| fitted(p))),
+                Trace::measured("fitted P(s)", pts(&|p| model(p))),
             ]
-            .into_iter()
-            .enumerate()
-            .map(|(i, (label, points))| Series {
-                label,
-                colour: colour(i),
-                points,
-            })
-            .collect::<Vec<_>>()
         };
-        let mag = three(|p| p.measured_db, |p| p.fitted_db, |p| p.model_db);
-        let phase = three(|p| p.measured_deg, |p| p.fitted_deg, |p| p.model_deg);
-        let stem = format!("bode_{}_{}", id.kind.name(), ch.name);
-        let title = format!("{} {}: magnitude", id.kind.name(), ch.name);
+        let figure = Figure {
+            title: format!("{} {}: Bode plot", id.kind.name(), ch.name),
+            x: Axis::log("frequency", "Hz"),
+            panels: vec![
+                Panel {
+                    y: Axis::linear("magnitude", "dB"),
+                    traces: three(|p| p.measured_db, |p| p.fitted_db, |p| p.model_db),
+                },
+                Panel {
+                    y: Axis::linear("phase", "deg"),
+                    traces: three(|p| p.measured_deg, |p| p.fitted_deg, |p| p.model_deg),
+                },
+            ],
+        };
         files.push((
-            format!("{stem}_magnitude.svg"),
-            svg_plot(&title, "log10 frequency (Hz)", "magnitude (dB)", &mag),
-        ));
-        let title = format!("{} {}: phase", id.kind.name(), ch.name);
-        files.push((
-            format!("{stem}_phase.svg"),
-            svg_plot(&title, "log10 frequency (Hz)", "phase (deg)", &phase),
+            format!("bode_{}_{}.svg", id.kind.name(), ch.name),
+            figure.svg()?,
         ));
     }
-    files
+    Ok(files)
 }
 
 /// Everything `--report DIR` writes but the JSON (which the command writes with its own
 /// serializer): the Bode plots, `ident.txt` and, when any channel was identified, `nominal.toml`.
-pub fn report_files(plan: &IdentPlan, id: &Identification) -> Vec<(String, String)> {
-    let mut files = bode_plots(id);
+pub fn report_files(
+    plan: &IdentPlan,
+    id: &Identification,
+) -> Result<Vec<(String, String)>, PlotError> {
+    let mut files = bode_plots(id)?;
     files.push(("ident.txt".into(), text(plan, id)));
     if let Some(snippet) = config_snippet(id) {
         files.push(("nominal.toml".into(), snippet));
     }
-    files
+    Ok(files)
 }
 
 #[cfg(test)]

@@ -1,167 +1,11 @@
-//! Twin outputs: CSV time series and small hand-written SVG line plots (like Figures 7-9, 15-17).
+//! Twin outputs: CSV time series and the plots (like Figures 7-9, 15-17), drawn by [`crate::plot`].
 
 use std::fmt::Write as _;
 use std::path::Path;
 
 use super::drive::DriveSample;
 use super::lift::LiftSample;
-
-/// One line of a plot: a label, a colour and its points.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Series<'a> {
-    /// Legend label.
-    pub label: &'a str,
-    /// SVG colour.
-    pub colour: &'a str,
-    /// (x, y) points.
-    pub points: Vec<(f64, f64)>,
-}
-
-const COLOURS: [&str; 6] = [
-    "#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b",
-];
-
-/// The palette colour `i` (cycling).
-pub fn colour(i: usize) -> &'static str {
-    COLOURS[i % COLOURS.len()]
-}
-
-/// An SVG line plot (640 x 360) of `series` with a title and axis labels; at most ~2000 points per
-/// series are drawn (evenly decimated).
-pub fn svg_plot(title: &str, x_label: &str, y_label: &str, series: &[Series<'_>]) -> String {
-    let (w, h, ml, mr, mt, mb) = (640.0, 360.0, 70.0, 150.0, 30.0, 45.0);
-    let pts = series
-        .iter()
-        .flat_map(|s| s.points.iter())
-        .filter(|(x, y)| x.is_finite() && y.is_finite());
-    let (mut x0, mut x1, mut y0, mut y1) = (
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-    );
-    for (x, y) in pts {
-        x0 = x0.min(*x);
-        x1 = x1.max(*x);
-        y0 = y0.min(*y);
-        y1 = y1.max(*y);
-    }
-    if !x0.is_finite() {
-        (x0, x1, y0, y1) = (0.0, 1.0, 0.0, 1.0);
-    }
-    if x1 - x0 < 1e-12 {
-        x1 = x0 + 1.0;
-    }
-    if y1 - y0 < 1e-12 {
-        y0 -= 0.5;
-        y1 += 0.5;
-    }
-    let pad = (y1 - y0) * 0.05;
-    let (y0, y1) = (y0 - pad, y1 + pad);
-    let (pw, ph) = (w - ml - mr, h - mt - mb);
-    let sx = |x: f64| ml + (x - x0) / (x1 - x0) * pw;
-    let sy = |y: f64| mt + (1.0 - (y - y0) / (y1 - y0)) * ph;
-    let mut s = String::new();
-    let _ = writeln!(
-        s,
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" viewBox="0 0 {w} {h}" font-family="sans-serif" font-size="11">"#
-    );
-    let _ = writeln!(s, r#"<rect width="{w}" height="{h}" fill="white"/>"#);
-    let _ = writeln!(
-        s,
-        r#"<text x="{}" y="18" text-anchor="middle" font-size="13">{}</text>"#,
-        ml + pw / 2.0,
-        escape(title)
-    );
-    let _ = writeln!(
-        s,
-        r#"<rect x="{ml}" y="{mt}" width="{pw}" height="{ph}" fill="none" stroke="black"/>"#
-    );
-    for i in 0..=4 {
-        let f = f64::from(i) / 4.0;
-        let (xv, yv) = (x0 + f * (x1 - x0), y0 + f * (y1 - y0));
-        let _ = writeln!(
-            s,
-            r##"<line x1="{0}" y1="{1}" x2="{0}" y2="{2}" stroke="#ddd"/><text x="{0}" y="{3}" text-anchor="middle">{4}</text>"##,
-            sx(xv),
-            mt,
-            mt + ph,
-            mt + ph + 14.0,
-            fmt_tick(xv)
-        );
-        let _ = writeln!(
-            s,
-            r##"<line x1="{0}" y1="{1}" x2="{2}" y2="{1}" stroke="#ddd"/><text x="{3}" y="{4}" text-anchor="end">{5}</text>"##,
-            ml,
-            sy(yv),
-            ml + pw,
-            ml - 4.0,
-            sy(yv) + 4.0,
-            fmt_tick(yv)
-        );
-    }
-    let _ = writeln!(
-        s,
-        r#"<text x="{}" y="{}" text-anchor="middle">{}</text>"#,
-        ml + pw / 2.0,
-        h - 8.0,
-        escape(x_label)
-    );
-    let _ = writeln!(
-        s,
-        r#"<text x="14" y="{}" text-anchor="middle" transform="rotate(-90 14 {})">{}</text>"#,
-        mt + ph / 2.0,
-        mt + ph / 2.0,
-        escape(y_label)
-    );
-    for (i, ser) in series.iter().enumerate() {
-        let step = (ser.points.len() / 2000).max(1);
-        let mut d = String::new();
-        for (x, y) in ser
-            .points
-            .iter()
-            .step_by(step)
-            .filter(|(x, y)| x.is_finite() && y.is_finite())
-        {
-            let _ = write!(d, "{:.2},{:.2} ", sx(*x), sy(*y));
-        }
-        let _ = writeln!(
-            s,
-            r#"<polyline fill="none" stroke="{}" stroke-width="1.2" points="{}"/>"#,
-            ser.colour,
-            d.trim_end()
-        );
-        let ly = mt + 12.0 + 16.0 * i as f64;
-        let _ = writeln!(
-            s,
-            r#"<line x1="{0}" y1="{1}" x2="{2}" y2="{1}" stroke="{3}" stroke-width="2"/><text x="{4}" y="{5}">{6}</text>"#,
-            ml + pw + 10.0,
-            ly,
-            ml + pw + 30.0,
-            ser.colour,
-            ml + pw + 35.0,
-            ly + 4.0,
-            escape(ser.label)
-        );
-    }
-    s.push_str("</svg>\n");
-    s
-}
-
-fn fmt_tick(v: f64) -> String {
-    let a = v.abs();
-    if a != 0.0 && !(1e-3..1e4).contains(&a) {
-        format!("{v:.2e}")
-    } else {
-        format!("{v:.3}")
-    }
-}
-
-fn escape(t: &str) -> String {
-    t.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
-}
+use crate::plot::{Axis, Figure, Panel, PlotError, Trace};
 
 /// The lift samples as CSV (one row per control cycle).
 pub fn lift_csv(samples: &[LiftSample]) -> String {
@@ -219,161 +63,103 @@ pub fn drive_csv(samples: &[DriveSample]) -> String {
 }
 
 /// The three lift plots of one run (positions, errors, commands) like Figures 15-17.
-pub fn lift_plots(name: &str, samples: &[LiftSample]) -> [(String, String); 3] {
+pub fn lift_plots(name: &str, samples: &[LiftSample]) -> Result<[(String, String); 3], PlotError> {
     let col = |f: &dyn Fn(&LiftSample) -> f64| {
         samples.iter().map(|x| (x.time_s, f(x))).collect::<Vec<_>>()
     };
-    let pos = svg_plot(
-        &format!("{name}: carrier positions"),
-        "time (s)",
-        "height (mm)",
-        &[
-            Series {
-                label: "target",
-                colour: "black",
-                points: col(&|x| x.target_mm),
-            },
-            Series {
-                label: "master",
-                colour: colour(0),
-                points: col(&|x| x.height_mm[0]),
-            },
-            Series {
-                label: "slave",
-                colour: colour(1),
-                points: col(&|x| x.height_mm[1]),
-            },
+    let time = || Axis::linear("time", "s");
+    let pos = Figure::single(
+        format!("{name}: carrier positions"),
+        time(),
+        Axis::linear("height", "mm"),
+        vec![
+            Trace::setpoint("target", col(&|x| x.target_mm)),
+            Trace::measured("master", col(&|x| x.height_mm[0])),
+            Trace::measured("slave", col(&|x| x.height_mm[1])),
         ],
     );
-    let err = svg_plot(
-        &format!("{name}: errors"),
-        "time (s)",
-        "error (um)",
-        &[
-            Series {
-                label: "master tracking",
-                colour: colour(0),
-                points: col(&|x| (x.target_mm - x.height_mm[0]) * 1e3),
-            },
-            Series {
-                label: "slave tracking",
-                colour: colour(1),
-                points: col(&|x| (x.target_mm - x.height_mm[1]) * 1e3),
-            },
-            Series {
-                label: "sync",
-                colour: colour(2),
-                points: col(&|x| (x.height_mm[0] - x.height_mm[1]) * 1e3),
-            },
+    let err = Figure::single(
+        format!("{name}: errors"),
+        time(),
+        Axis::linear("error", "um"),
+        vec![
+            Trace::measured(
+                "master tracking",
+                col(&|x| (x.target_mm - x.height_mm[0]) * 1e3),
+            ),
+            Trace::measured(
+                "slave tracking",
+                col(&|x| (x.target_mm - x.height_mm[1]) * 1e3),
+            ),
+            Trace::measured("sync", col(&|x| (x.height_mm[0] - x.height_mm[1]) * 1e3)),
         ],
     );
-    let cmd = svg_plot(
-        &format!("{name}: command voltage"),
-        "time (s)",
-        "command (V)",
-        &[
-            Series {
-                label: "master",
-                colour: colour(0),
-                points: col(&|x| x.command_v[0]),
-            },
-            Series {
-                label: "slave",
-                colour: colour(1),
-                points: col(&|x| x.command_v[1]),
-            },
+    let cmd = Figure::single(
+        format!("{name}: command voltage"),
+        time(),
+        Axis::linear("command", "V"),
+        vec![
+            Trace::setpoint("master", col(&|x| x.command_v[0])),
+            Trace::setpoint("slave", col(&|x| x.command_v[1])),
         ],
     );
-    [
-        (format!("{name}_position.svg"), pos),
-        (format!("{name}_errors.svg"), err),
-        (format!("{name}_command.svg"), cmd),
-    ]
+    Ok([
+        (format!("{name}_position.svg"), pos.svg()?),
+        (format!("{name}_errors.svg"), err.svg()?),
+        (format!("{name}_command.svg"), cmd.svg()?),
+    ])
 }
 
-/// The drive plots (path, body velocity, wheel speeds) like Figures 7-9.
-pub fn drive_plots(samples: &[DriveSample]) -> [(String, String); 3] {
-    let path = svg_plot(
+/// The drive plots (path, body velocity, wheel speed errors) like Figures 7-9.
+pub fn drive_plots(samples: &[DriveSample]) -> Result<[(String, String); 3], PlotError> {
+    let col = |f: &dyn Fn(&DriveSample) -> (f64, f64)| samples.iter().map(f).collect::<Vec<_>>();
+    let path = Figure::single(
         "rectangle path",
-        "x (m)",
-        "y (m)",
-        &[
-            Series {
-                label: "reference",
-                colour: "black",
-                points: samples
-                    .iter()
-                    .map(|x| (x.reference_xy_m[0], x.reference_xy_m[1]))
-                    .collect(),
-            },
-            Series {
-                label: "actual",
-                colour: colour(1),
-                points: samples.iter().map(|x| (x.xy_m[0], x.xy_m[1])).collect(),
-            },
+        Axis::linear("x", "m"),
+        Axis::linear("y", "m"),
+        vec![
+            Trace::setpoint(
+                "reference",
+                col(&|x| (x.reference_xy_m[0], x.reference_xy_m[1])),
+            ),
+            Trace::measured("actual", col(&|x| (x.xy_m[0], x.xy_m[1]))),
         ],
     );
-    let vel = svg_plot(
-        "body velocity",
-        "time (s)",
-        "velocity (m/s)",
-        &[
-            Series {
-                label: "ref vx",
-                colour: "black",
-                points: samples
-                    .iter()
-                    .map(|x| (x.time_s, x.reference_velocity_m_s[0]))
-                    .collect(),
-            },
-            Series {
-                label: "vx",
-                colour: colour(0),
-                points: samples
-                    .iter()
-                    .map(|x| (x.time_s, x.velocity_m_s[0]))
-                    .collect(),
-            },
-            Series {
-                label: "ref vy",
-                colour: "gray",
-                points: samples
-                    .iter()
-                    .map(|x| (x.time_s, x.reference_velocity_m_s[1]))
-                    .collect(),
-            },
-            Series {
-                label: "vy",
-                colour: colour(1),
-                points: samples
-                    .iter()
-                    .map(|x| (x.time_s, x.velocity_m_s[1]))
-                    .collect(),
-            },
+    let velocity_panel = |i: usize, axis: &str| Panel {
+        y: Axis::linear(format!("{axis} velocity"), "m/s"),
+        traces: vec![
+            Trace::setpoint(
+                format!("reference {axis}"),
+                col(&|x| (x.time_s, x.reference_velocity_m_s[i])),
+            ),
+            Trace::measured(axis, col(&|x| (x.time_s, x.velocity_m_s[i]))),
         ],
-    );
+    };
+    let vel = Figure {
+        title: "body velocity".into(),
+        x: Axis::linear("time", "s"),
+        panels: vec![velocity_panel(0, "vx"), velocity_panel(1, "vy")],
+    };
     let names = ["FL", "FR", "RL", "RR"];
-    let wheels: Vec<Series<'_>> = (0..4)
-        .map(|i| Series {
-            label: names[i],
-            colour: colour(i),
-            points: samples
-                .iter()
-                .map(|x| (x.time_s, x.wheel_reference_rad_s[i] - x.wheel_rad_s[i]))
-                .collect(),
+    let wheels = (0..4)
+        .map(|i| {
+            Trace::measured(
+                names[i],
+                col(&|x| (x.time_s, x.wheel_reference_rad_s[i] - x.wheel_rad_s[i])),
+            )
         })
         .collect();
-    let wheel = svg_plot(
+    let wheel = Figure::single(
         "wheel speed error (reference - actual)",
-        "time (s)",
-        "error (rad/s)",
-        &wheels,
+        Axis::linear("time", "s"),
+        Axis::linear("error", "rad/s"),
+        wheels,
     );
-    [
-        ("drive_path.svg".into(), path),
-        ("drive_velocity.svg".into(), vel),
-        ("drive_wheel_errors.svg".into(), wheel),
-    ]
+    Ok([
+        ("drive_path.svg".into(), path.svg()?),
+        ("drive_velocity.svg".into(), vel.svg()?),
+        ("drive_wheel_errors.svg".into(), wheel.svg()?),
+    ])
 }
 
 /// Write `files` (name, contents) into `dir`, creating it.
@@ -398,9 +184,14 @@ mod tests {
                 ..LiftSample::default()
             })
             .collect();
-        let [(name, pos), _, _] = lift_plots("proposed", &samples);
+        let [(name, pos), _, _] = lift_plots("proposed", &samples).expect("plots");
         assert_eq!(name, "proposed_position.svg");
-        assert_eq!(pos.matches("<polyline").count(), 3);
+        for label in ["target", "master", "slave", "height (mm)", "time (s)"] {
+            assert!(
+                pos.contains(&format!("\n{label}\n</text>")),
+                "{label}: {pos}"
+            );
+        }
         assert!(pos.starts_with("<svg") && pos.trim_end().ends_with("</svg>"));
         assert_eq!(lift_csv(&samples).lines().count(), 11);
     }

@@ -334,7 +334,7 @@ fn run_lift(args: &LiftArgs) -> Result<(), ToolError> {
                         .unwrap_or_default();
                     let name = format!("lift_{tag}_{}_{}", slug(case.name), slug(st.name()));
                     files.push((format!("{name}.csv"), output::lift_csv(&samples)));
-                    files.extend(output::lift_plots(&name, &samples));
+                    files.extend(output::lift_plots(&name, &samples)?);
                 }
             }
         }
@@ -416,7 +416,7 @@ fn run_drive(args: &DriveArgs) -> Result<(), ToolError> {
             "drive_rectangle.csv".to_string(),
             output::drive_csv(&samples),
         )];
-        files.extend(output::drive_plots(&samples));
+        files.extend(output::drive_plots(&samples)?);
         write_out(dir, &files)?;
         note!("wrote {} files to {}", files.len(), dir.display());
     }

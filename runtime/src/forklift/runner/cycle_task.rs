@@ -17,6 +17,7 @@ use super::events::{EventTx, RunEvent, RunEventKind};
 use super::status::CycleStatus;
 use crate::control::kinematics::{MecanumKinematics, Pose};
 use crate::forklift::machine::{CycleSnapshot, Machine};
+use crate::safety::StopState;
 use crate::schedule::{LogHistogram, TaskControl, Tick};
 use crate::twin::figures::{LiftFigures, LiftFiguresAccumulator};
 
@@ -39,10 +40,18 @@ pub struct RunSample {
     pub at_s: f64,
     /// Measured wheel speeds, rad/s (FL, FR, RL, RR).
     pub wheel_speed_rad_s: [f64; 4],
+    /// The wheel speed setpoints, rad/s (FL, FR, RL, RR): the inverse kinematics of the body
+    /// velocity setpoint safety allowed (what the wheel loops track).
+    pub wheel_setpoint_rad_s: [f64; 4],
     /// Carrier positions, mm (master, slave).
     pub lift_mm: [f64; 2],
     /// The lift reference, mm.
     pub lift_reference_mm: f64,
+    /// The lift command volts written (master, slave).
+    pub lift_command_v: [f64; 2],
+    /// The stop state after the cycle (None before the first cycle).
+    #[serde(skip)]
+    pub state: Option<StopState>,
 }
 
 /// Odometry from the measured wheel speeds (forward kinematics, docs/control.md §3.1 for the mecanum
@@ -248,8 +257,11 @@ impl<B: CanBus, A: AnalogOut, E: EncoderIn> CycleTask<B, A, E> {
             self.samples.push(RunSample {
                 at_s: snap.at_s,
                 wheel_speed_rad_s: snap.wheel_speed_rad_s,
+                wheel_setpoint_rad_s: self.kinematics.inverse(&snap.body_setpoint),
                 lift_mm: snap.lift_mm,
                 lift_reference_mm: snap.lift_reference_mm,
+                lift_command_v: snap.lift_v,
+                state: snap.state,
             });
         }
         self.since_status += 1;

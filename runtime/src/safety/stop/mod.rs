@@ -79,6 +79,15 @@ pub enum StopState {
 }
 
 impl StopState {
+    /// Every state, in the order of the plots' safety panel.
+    pub const ALL: [StopState; 5] = [
+        StopState::Disabled,
+        StopState::Running,
+        StopState::ControlledStop,
+        StopState::Stopped,
+        StopState::EmergencyStop,
+    ];
+
     /// A short name for status lines (`running`, `estop`, ...).
     pub const fn name(self) -> &'static str {
         match self {

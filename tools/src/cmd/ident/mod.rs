@@ -202,7 +202,7 @@ fn completed(end: Option<IdentEnd>) -> Result<Recorder, ToolError> {
 fn output(args: &IdentArgs, plan: &IdentPlan, id: &Identification) -> Result<(), ToolError> {
     let json = to_json(&IdentJson::from(id))?;
     if let Some(dir) = &args.report {
-        let mut files = report_files(plan, id);
+        let mut files = report_files(plan, id)?;
         files.push(("ident.json".into(), format!("{json}\n")));
         write_out(dir, &files)?;
         note!("drivebus ident: report in {}", dir.display());

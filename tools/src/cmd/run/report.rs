@@ -13,8 +13,9 @@ use drivebus_drivers::can::CanBus;
 use drivebus_drivers::can::candump::{LogRecord, LogTimestamp, LogWriter};
 use drivebus_drivers::mrj4::io::{AnalogOut, EncoderIn};
 use drivebus_protocol::CanFrame;
-use drivebus_runtime::forklift::runner::{RunClock, RunReport, Runner};
-use drivebus_runtime::twin::output::{Series, colour, svg_plot};
+use drivebus_runtime::forklift::runner::{RunClock, RunReport, RunSample, Runner};
+use drivebus_runtime::plot::{Axis, Figure, Panel, PlotError, Trace};
+use drivebus_runtime::safety::StopState;
 
 use super::RunArgs;
 use crate::cmd::output::{emit, note, to_json, write_out};
@@ -103,19 +104,8 @@ pub fn finish(args: &RunArgs, header: &str, report: &RunReport) -> Result<(), To
         emit(&render(header, report, shown_live()))?;
     }
     if let Some(dir) = &args.report {
-        let start_s = report.started_at_s;
-        let samples: Vec<Sample> = report
-            .samples
-            .iter()
-            .map(|s| Sample {
-                t_s: s.at_s - start_s,
-                wheel_speed_rad_s: s.wheel_speed_rad_s,
-                lift_mm: s.lift_mm,
-                lift_reference_mm: s.lift_reference_mm,
-            })
-            .collect();
         let mut files = vec![("metrics.json".to_string(), to_json(report)?)];
-        files.extend(plots(&samples));
+        files.extend(plots(&report.samples, report.started_at_s)?);
         write_out(dir, &files)?;
         write_can_log(&dir.join("can.log"), &report.interface, &report.can_frames)?;
         note!(
@@ -274,80 +264,117 @@ pub fn render(header: &str, r: &RunReport, shown_live: bool) -> String {
     t
 }
 
-/// One plot sample of the run.
-#[derive(Debug, Clone, Copy)]
-pub struct Sample {
-    /// Seconds into the run.
-    pub t_s: f64,
-    /// Measured wheel speeds, FL FR RL RR.
-    pub wheel_speed_rad_s: [f64; 4],
-    /// Lift positions, master then slave.
-    pub lift_mm: [f64; 2],
-    /// Lift reference.
-    pub lift_reference_mm: f64,
+/// The safety panel under every plot of the run: the stop state over time, one level per
+/// state (a step at each change).
+fn safety_panel(samples: &[RunSample], start_s: f64) -> Panel {
+    let names: Vec<&str> = StopState::ALL.iter().map(|s| s.name()).collect();
+    let level = |s: Option<StopState>| {
+        s.and_then(|s| StopState::ALL.iter().position(|x| *x == s))
+            .map_or(f64::NAN, |i| i as f64)
+    };
+    let mut points: Vec<(f64, f64)> = Vec::new();
+    let mut last: Option<f64> = None;
+    for s in samples {
+        let (t, y) = (s.at_s - start_s, level(s.state));
+        if let Some(prev) = last.filter(|p| p.to_bits() != y.to_bits()) {
+            // The step: the old level up to this sample, then the new one.
+            points.push((t, prev));
+        }
+        if last.is_none_or(|p| p.to_bits() != y.to_bits()) {
+            points.push((t, y));
+        }
+        last = Some(y);
+    }
+    if let (Some(s), Some(y)) = (samples.last(), last) {
+        points.push((s.at_s - start_s, y));
+    }
+    Panel {
+        y: Axis::named("safety", &names),
+        traces: vec![Trace::measured("state", points)],
+    }
 }
 
-/// The SVG plots `(file name, contents)`: wheel speeds, lift positions, lift sync error.
-pub fn plots(samples: &[Sample]) -> Vec<(String, String)> {
-    let wheels: Vec<Series<'_>> = WHEELS
+/// The SVG plots `(file name, contents)` of the run's samples, times from `start_s`: wheel
+/// speeds against their setpoints, lift positions against the reference, the lift sync error
+/// and the lift commands, each over the safety state.
+pub fn plots(samples: &[RunSample], start_s: f64) -> Result<Vec<(String, String)>, PlotError> {
+    let col = |f: &dyn Fn(&RunSample) -> f64| {
+        samples
+            .iter()
+            .map(|s| (s.at_s - start_s, f(s)))
+            .collect::<Vec<_>>()
+    };
+    let time = || Axis::linear("time", "s");
+    let safety = safety_panel(samples, start_s);
+    let mut wheels: Vec<Panel> = WHEELS
         .iter()
         .enumerate()
-        .map(|(i, label)| Series {
-            label,
-            colour: colour(i),
-            points: samples
-                .iter()
-                .map(|s| (s.t_s, s.wheel_speed_rad_s.get(i).copied().unwrap_or(0.0)))
-                .collect(),
+        .map(|(i, name)| Panel {
+            y: Axis::linear(format!("{name} speed"), "rad/s"),
+            traces: vec![
+                Trace::setpoint(
+                    format!("{name} setpoint"),
+                    col(&|s| s.wheel_setpoint_rad_s[i]),
+                ),
+                Trace::measured(format!("{name} measured"), col(&|s| s.wheel_speed_rad_s[i])),
+            ],
         })
         .collect();
-    let lift = [
-        Series {
-            label: "master",
-            colour: colour(0),
-            points: samples.iter().map(|s| (s.t_s, s.lift_mm[0])).collect(),
-        },
-        Series {
-            label: "slave",
-            colour: colour(1),
-            points: samples.iter().map(|s| (s.t_s, s.lift_mm[1])).collect(),
-        },
-        Series {
-            label: "reference",
-            colour: colour(2),
-            points: samples
-                .iter()
-                .map(|s| (s.t_s, s.lift_reference_mm))
-                .collect(),
-        },
-    ];
-    let sync = [Series {
-        label: "master - slave",
-        colour: colour(0),
-        points: samples
-            .iter()
-            .map(|s| (s.t_s, s.lift_mm[0] - s.lift_mm[1]))
-            .collect(),
-    }];
-    vec![
-        (
-            "wheel_speeds.svg".into(),
-            svg_plot(
-                "Measured wheel speeds",
-                "time (s)",
-                "speed (rad/s)",
-                &wheels,
-            ),
-        ),
-        (
-            "lift_positions.svg".into(),
-            svg_plot("Lift positions", "time (s)", "position (mm)", &lift),
-        ),
-        (
-            "lift_sync_error.svg".into(),
-            svg_plot("Lift sync error", "time (s)", "error (mm)", &sync),
-        ),
-    ]
+    wheels.push(safety.clone());
+    let wheels = Figure {
+        title: "Wheel speeds: setpoints and measurements".into(),
+        x: time(),
+        panels: wheels,
+    };
+    let lift = Figure {
+        title: "Lift positions".into(),
+        x: time(),
+        panels: vec![
+            Panel {
+                y: Axis::linear("position", "mm"),
+                traces: vec![
+                    Trace::setpoint("reference", col(&|s| s.lift_reference_mm)),
+                    Trace::measured("master", col(&|s| s.lift_mm[0])),
+                    Trace::measured("slave", col(&|s| s.lift_mm[1])),
+                ],
+            },
+            safety.clone(),
+        ],
+    };
+    let sync = Figure {
+        title: "Lift sync error".into(),
+        x: time(),
+        panels: vec![
+            Panel {
+                y: Axis::linear("master - slave", "mm"),
+                traces: vec![Trace::measured(
+                    "sync error",
+                    col(&|s| s.lift_mm[0] - s.lift_mm[1]),
+                )],
+            },
+            safety.clone(),
+        ],
+    };
+    let commands = Figure {
+        title: "Lift commands".into(),
+        x: time(),
+        panels: vec![
+            Panel {
+                y: Axis::linear("command", "V"),
+                traces: vec![
+                    Trace::setpoint("master", col(&|s| s.lift_command_v[0])),
+                    Trace::setpoint("slave", col(&|s| s.lift_command_v[1])),
+                ],
+            },
+            safety,
+        ],
+    };
+    Ok(vec![
+        ("wheel_speeds.svg".into(), wheels.svg()?),
+        ("lift_positions.svg".into(), lift.svg()?),
+        ("lift_sync_error.svg".into(), sync.svg()?),
+        ("lift_commands.svg".into(), commands.svg()?),
+    ])
 }
 
 /// Write `frames` as a `candump -L` log on `iface` to `path`.
