@@ -56,6 +56,8 @@ enum Command {
         after_help = "Example:\n  drivebus bus serve --listen 127.0.0.1:29536 --channel vcan0"
     )]
     Bus(cmd::bus::BusCommand),
+    /// A live view of a CAN bus in the terminal: nodes, states, errors, rates, load, live plots.
+    Monitor(cmd::monitor::MonitorArgs),
 }
 
 fn main() {
@@ -89,6 +91,7 @@ fn main() {
         Command::BusLoad(args) => cmd::bus_load::run(args),
         Command::Replay(args) => cmd::replay::run(args),
         Command::Bus(cmd) => cmd::bus::run(cmd),
+        Command::Monitor(args) => cmd::monitor::run(args),
     };
     match result {
         Ok(()) => {}

@@ -7,6 +7,7 @@ pub mod decode;
 pub mod dump;
 pub mod ident;
 pub mod iface;
+pub mod monitor;
 pub mod mrj4;
 pub mod odrive;
 pub mod output;

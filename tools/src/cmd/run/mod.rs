@@ -85,6 +85,10 @@ pub struct RunArgs {
     /// second otherwise).
     #[arg(long, default_value_t = 5.0)]
     pub status_hz: f64,
+    /// Show the run in the terminal's live view (`drivebus monitor`'s widgets, fed from the
+    /// run's status) instead of the status line; q stops the run as Ctrl-C does.
+    #[arg(long, conflicts_with_all = ["sim_time", "twin", "json"])]
+    pub tui: bool,
     /// Sleep to this many microseconds before each cycle deadline, then spin (docs/timing.md).
     #[arg(long, default_value_t = 0)]
     pub spin_margin_us: u64,

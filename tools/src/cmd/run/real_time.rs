@@ -16,13 +16,14 @@ use drivebus_runtime::forklift::hardware::{self, HardwareOptions};
 use drivebus_runtime::forklift::plant::SimFaults;
 use drivebus_runtime::forklift::plant::real_time::{self as plant, PlantBus};
 use drivebus_runtime::forklift::runner::{
-    Devices, OPERATOR_RATE_HZ, RealTime, RunOptions, Runner, install_sigint,
+    Devices, OPERATOR_RATE_HZ, RealTime, RunOptions, RunSink, Runner, install_sigint,
 };
 use drivebus_runtime::schedule::RtSettings;
 
 use super::report::{finish, print_bringup};
 use super::status_line::StatusPrinter;
 use super::{MissionArg, RunArgs};
+use crate::cmd::monitor::RunView;
 use crate::cmd::output::note;
 use crate::error::ToolError;
 
@@ -110,12 +111,9 @@ pub fn run_sim(args: &RunArgs, duration_s: Option<f64>) -> Result<(), ToolError>
         super::mission_name(mission),
         length(duration_s)
     );
-    let runner = start(
-        &header,
-        &config,
-        devices,
-        options(args, duration_s, mission),
-    )?;
+    let options = options(args, duration_s, mission);
+    let stop = Arc::clone(&options.stop);
+    let runner = start(&header, &config, devices, options)?;
     let addr = runner.operator_socket();
     let key_file = if mission == MissionArg::None {
         let path = demo_key_file(&config)?;
@@ -135,7 +133,7 @@ pub fn run_sim(args: &RunArgs, duration_s: Option<f64>) -> Result<(), ToolError>
         );
         None
     };
-    let result = runner.run(Box::new(StatusPrinter::new(args.status_hz)));
+    let result = runner.run(sink(args, &header, stop)?);
     if let Some(path) = key_file
         && let Some(dir) = path.parent()
     {
@@ -175,6 +173,7 @@ pub fn run_hardware(args: &RunArgs, path: &Path, duration_s: Option<f64>) -> Res
         length(duration_s)
     );
     let options = options(args, duration_s, MissionArg::None);
+    let stop = Arc::clone(&options.stop);
     let runner = start(&header, &config, devices, options)?;
     let key_source = match (&config.operator.key, &config.operator.key_file) {
         (Some(_), _) => format!("the inline key of {}", path.display()),
@@ -186,10 +185,22 @@ pub fn run_hardware(args: &RunArgs, path: &Path, duration_s: Option<f64>) -> Res
         "operator link: listening on {addr}, key: {key_source}; drive it: drivebus teleop --target HOST:{} --key FILE",
         addr.port()
     );
-    let report = runner
-        .run(Box::new(StatusPrinter::new(args.status_hz)))
-        .map_err(failed)?;
+    let report = runner.run(sink(args, &header, stop)?).map_err(failed)?;
     finish(args, &header, &report)
+}
+
+/// Where the run's status goes: the live view with `--tui` (its q sets `stop`), else the status
+/// line.
+fn sink(
+    args: &RunArgs,
+    header: &str,
+    stop: Arc<AtomicBool>,
+) -> Result<Box<dyn RunSink>, ToolError> {
+    Ok(if args.tui {
+        Box::new(RunView::open(header, stop, args.status_hz)?)
+    } else {
+        Box::new(StatusPrinter::new(args.status_hz))
+    })
 }
 
 /// Say what runs, install the Ctrl-C handler, bring the machine up and print what came up.
