@@ -22,6 +22,7 @@ const COMMANDS: &[&[&str]] = &[
     &["replay"],
     &["bus"],
     &["bus", "serve"],
+    &["monitor"],
 ];
 
 #[test]
@@ -52,7 +53,7 @@ fn the_top_level_help_lists_every_command() {
     let text = String::from_utf8_lossy(&out.stdout);
     for name in [
         "run", "sim", "decode", "dump", "mrj4", "teleop", "odrive", "scan", "bus-load", "replay",
-        "bus",
+        "bus", "monitor",
     ] {
         assert!(
             text.lines()

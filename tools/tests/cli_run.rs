@@ -173,10 +173,18 @@ fn run_devices_report_writes_metrics_plots_and_a_decodable_can_log() {
         .as_f64()
         .expect("final_state.max_sync_mm");
     assert!(sync.is_finite() && sync >= 0.0, "sync {sync}");
-    for svg in [
-        "wheel_speeds.svg",
-        "lift_positions.svg",
-        "lift_sync_error.svg",
+    // Each plot: setpoints beside measurements, axes with units, the safety state under them.
+    for (svg, texts) in [
+        (
+            "wheel_speeds.svg",
+            &["FL setpoint", "FL measured", "RR speed (rad/s)", "time (s)"][..],
+        ),
+        (
+            "lift_positions.svg",
+            &["reference", "master", "slave", "position (mm)"][..],
+        ),
+        ("lift_sync_error.svg", &["master - slave (mm)"][..]),
+        ("lift_commands.svg", &["command (V)", "master", "slave"][..]),
     ] {
         let body = std::fs::read_to_string(dir.join(svg)).unwrap_or_else(|e| panic!("{svg}: {e}"));
         assert!(
@@ -184,6 +192,9 @@ fn run_devices_report_writes_metrics_plots_and_a_decodable_can_log() {
             "{svg}: {}",
             body.chars().take(80).collect::<String>()
         );
+        for text in texts.iter().chain(&["safety", "running", "estop"]) {
+            assert!(body.contains(&format!("\n{text}\n</text>")), "{svg}: no {text:?}");
+        }
     }
     // The log decodes without a malformed line, every frame of the run is in it, from t = 0 on.
     let lines = decoded_can_log(&dir.join("can.log"));
