@@ -191,3 +191,20 @@ fn run_tui_shows_the_running_machine_and_q_stops_it_in_order() {
     // Back on the main screen: the report, with the shutdown the stop ran.
     assert!(screen.contains("shutdown: IDLE sent to 4 axes"), "{screen}");
 }
+
+#[test]
+fn the_live_view_refuses_a_stdout_that_is_not_a_terminal_before_anything_runs() {
+    for args in [
+        &["monitor", "--iface", "socketcand://127.0.0.1:9/vcan0"][..],
+        &["run", "--tui", "--duration", "1"][..],
+    ] {
+        let out = cli_support::run(args);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(
+            stderr.contains("needs a terminal on stdout"),
+            "{args:?}: {stderr}"
+        );
+        assert!(!stderr.contains("bring-up"), "{args:?}: {stderr}");
+    }
+}

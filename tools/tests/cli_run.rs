@@ -193,7 +193,10 @@ fn run_devices_report_writes_metrics_plots_and_a_decodable_can_log() {
             body.chars().take(80).collect::<String>()
         );
         for text in texts.iter().chain(&["safety", "running", "estop"]) {
-            assert!(body.contains(&format!("\n{text}\n</text>")), "{svg}: no {text:?}");
+            assert!(
+                body.contains(&format!("\n{text}\n</text>")),
+                "{svg}: no {text:?}"
+            );
         }
     }
     // The log decodes without a malformed line, every frame of the run is in it, from t = 0 on.

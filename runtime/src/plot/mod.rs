@@ -164,3 +164,102 @@ impl Figure {
         svg::render(self)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The texts of an SVG's `<text>` elements.
+    fn texts(svg: &str) -> Vec<&str> {
+        svg.split("<text")
+            .skip(1)
+            .filter_map(|t| t.split_once('>').and_then(|(_, r)| r.split_once("</text>")))
+            .map(|(t, _)| t.trim())
+            .collect()
+    }
+
+    #[test]
+    fn ticks_are_round_axes_carry_units_and_coinciding_traces_keep_their_markers() {
+        // The run of the issue: samples from 0.041 s to 10.020 s.
+        let points: Vec<(f64, f64)> = (0..=998)
+            .map(|i| {
+                let t = 0.041 + f64::from(i) * 0.01;
+                (t, 2.0 * t)
+            })
+            .collect();
+        let fig = Figure::single(
+            "t",
+            Axis::linear("time", "s"),
+            Axis::linear("speed", "rad/s"),
+            vec![
+                Trace::setpoint("setpoint", points.clone()),
+                Trace::measured("measured", points),
+            ],
+        );
+        let svg = fig.svg().expect("svg");
+        let labels = texts(&svg);
+        for want in [
+            "time (s)",
+            "speed (rad/s)",
+            "setpoint",
+            "measured",
+            "2",
+            "4",
+            "10",
+        ] {
+            assert!(labels.contains(&want), "{want}: {labels:?}");
+        }
+        // Every number shown is a whole multiple of its axis' step: no 0.041 or 5.030.
+        for l in labels.iter().filter(|l| l.parse::<f64>().is_ok()) {
+            assert!(!l.contains('.'), "unround tick {l}: {labels:?}");
+        }
+        // Both traces show their own markers although they lie on one another: the circles of
+        // the first (setpoint) and the triangles of the second are at different places.
+        let circles = svg.matches("<circle").count();
+        // A triangle is a closed path of four points (the dashes and lines are other paths).
+        let triangles = svg
+            .split("<polyline")
+            .skip(1)
+            .filter_map(|p| p.split_once("points=\"").map(|(_, r)| r))
+            .filter_map(|r| r.split_once('"').map(|(pts, _)| pts))
+            .filter(|pts| {
+                let v: Vec<&str> = pts.split_whitespace().collect();
+                v.len() == 4 && v.first() == v.last()
+            })
+            .count();
+        assert!(circles >= 12, "{circles} circles");
+        assert!(triangles >= 12, "{triangles} triangle markers");
+    }
+
+    #[test]
+    fn a_named_axis_labels_its_levels_and_a_log_axis_its_decades() {
+        let fig = Figure {
+            title: "states".into(),
+            x: Axis::log("frequency", "Hz"),
+            panels: vec![
+                Panel {
+                    y: Axis::linear("magnitude", "dB"),
+                    traces: vec![Trace::measured("m", vec![(0.1, -3.0), (100.0, -40.0)])],
+                },
+                Panel {
+                    y: Axis::named("safety", &["disabled", "running", "estop"]),
+                    traces: vec![Trace::measured("state", vec![(0.1, 1.0), (100.0, 2.0)])],
+                },
+            ],
+        };
+        let svg = fig.svg().expect("svg");
+        let labels = texts(&svg);
+        for want in [
+            "frequency (Hz)",
+            "disabled",
+            "running",
+            "estop",
+            "0.1",
+            "1",
+            "10",
+            "100",
+        ] {
+            assert!(labels.contains(&want), "{want}: {labels:?}");
+        }
+    }
+}

@@ -84,8 +84,13 @@ fn x_range(fig: &Figure, _panel: &Panel) -> Range<f64> {
         .map(|(x, _)| x)
         .filter(|x| !positive || *x > 0.0);
     match bounds(xs) {
+        // Whole decades, the start a hair below its decade so that its tick is drawn.
+        Some((lo, hi)) if positive => {
+            let lo_decade = 10f64.powf(lo.log10().floor());
+            let hi_decade = 10f64.powf(hi.log10().ceil()).max(lo_decade * 10.0);
+            lo_decade * (1.0 - 1e-9)..hi_decade
+        }
         Some((lo, hi)) if hi - lo > 1e-12 => lo..hi,
-        Some((lo, _)) if positive => lo..lo * 10.0,
         Some((lo, _)) => lo..lo + 1.0,
         None if positive => 1.0..10.0,
         None => 0.0..1.0,
@@ -134,6 +139,7 @@ where
     X::CoordDescType: Ranged<ValueType = f64> + ValueFormatter<f64>,
 {
     let y = y_range(panel);
+    let x_log = matches!(x_axis.scale, Scale::Log);
     let y_ticks = match &panel.y.scale {
         Scale::Named(names) => names.len().max(1),
         _ => style::TICKS,
@@ -145,6 +151,10 @@ where
         .x_label_area_size(if last { 44 } else { 8 })
         .y_label_area_size(style::Y_LABEL_AREA_PX)
         .build_cartesian_2d(x, y.clone())?;
+    let x_span = {
+        let r = chart.x_range();
+        r.start..r.end
+    };
     let x_keys: Vec<f64> = Ranged::key_points(chart.as_coord_spec().x_spec(), style::TICKS);
     let y_keys: Vec<f64> = Ranged::key_points(chart.as_coord_spec().y_spec(), y_ticks);
     let (x_dec, y_dec) = (ticks::decimals(&x_keys), ticks::decimals(&y_keys));
@@ -242,13 +252,54 @@ where
     if panel.traces.iter().any(|t| !t.label.is_empty()) {
         chart
             .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
+            .position(legend_corner(panel, &x_span, x_log, &y))
             .label_font((style::FONT, style::TICK_SIZE))
             .background_style(WHITE.mix(0.85))
             .border_style(RGBColor(0xA0, 0xA0, 0xA0))
             .draw()?;
     }
     Ok(())
+}
+
+/// The corner of the plot with the fewest points, for the legend (it hides the least there).
+fn legend_corner(
+    panel: &Panel,
+    x: &Range<f64>,
+    x_log: bool,
+    y: &Range<f64>,
+) -> SeriesLabelPosition {
+    let scale = |v: f64| {
+        if x_log {
+            v.max(f64::MIN_POSITIVE).log10()
+        } else {
+            v
+        }
+    };
+    let (x0, x1) = (scale(x.start), scale(x.end));
+    let mut counts = [0usize; 4];
+    for (px, py) in finite(panel) {
+        let fx = (scale(px) - x0) / (x1 - x0);
+        let fy = (py - y.start) / (y.end - y.start);
+        let right = fx > 0.6;
+        let left = fx < 0.4;
+        let top = fy > 0.6;
+        let bottom = fy < 0.4;
+        for (i, inside) in [top && right, top && left, bottom && right, bottom && left]
+            .into_iter()
+            .enumerate()
+        {
+            counts[i] += usize::from(inside);
+        }
+    }
+    let corners = [
+        SeriesLabelPosition::UpperRight,
+        SeriesLabelPosition::UpperLeft,
+        SeriesLabelPosition::LowerRight,
+        SeriesLabelPosition::LowerLeft,
+    ];
+    // The first of the emptiest, so an even spread keeps the legend upper right.
+    let best = (0..4).min_by_key(|i| counts[*i]).unwrap_or(0);
+    corners[best].clone()
 }
 
 /// One marker of a trace at `at`, in the trace's shape and style.

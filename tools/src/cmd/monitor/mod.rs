@@ -83,6 +83,7 @@ pub fn run(args: MonitorArgs) -> Result<(), ToolError> {
             what: "starting the tokio runtime".into(),
             source,
         })?;
+    terminal::require_terminal()?;
     let mut bus = iface::open(&args.iface)?;
     let mut view = Dashboard::new(
         format!("drivebus monitor  {}  ODrive {}", args.iface, args.dialect),

@@ -23,6 +23,18 @@ fn io(what: &str) -> impl FnOnce(std::io::Error) -> ToolError + '_ {
     }
 }
 
+/// Bad usage unless stdout is a terminal (checked before anything is opened or brought up).
+pub fn require_terminal() -> Result<(), ToolError> {
+    use std::io::IsTerminal;
+    if std::io::stdout().is_terminal() {
+        Ok(())
+    } else {
+        Err(ToolError::Usage(
+            "the live view needs a terminal on stdout (it is a pipe or a file)".into(),
+        ))
+    }
+}
+
 /// The live view's terminal (see the module docs).
 pub struct LiveTerminal {
     terminal: Terminal<CrosstermBackend<Stdout>>,
@@ -31,12 +43,7 @@ pub struct LiveTerminal {
 impl LiveTerminal {
     /// Take over the terminal on stdout; fails when stdout is not a terminal.
     pub fn open() -> Result<Self, ToolError> {
-        use std::io::IsTerminal;
-        if !std::io::stdout().is_terminal() {
-            return Err(ToolError::Usage(
-                "the live view needs a terminal on stdout (it is a pipe or a file)".into(),
-            ));
-        }
+        require_terminal()?;
         enable_raw_mode().map_err(io("raw mode"))?;
         let mut stdout = std::io::stdout();
         if let Err(e) = execute!(stdout, EnterAlternateScreen) {

@@ -153,6 +153,9 @@ pub fn run(args: RunArgs) -> Result<(), ToolError> {
             args.status_hz
         )));
     }
+    if args.tui {
+        crate::cmd::monitor::terminal::require_terminal()?;
+    }
     if args.sim_time {
         let d = duration_s(args.duration, Some(SIM_DURATION_S))?.unwrap_or(SIM_DURATION_S);
         return sim_time::run(&args, d);
