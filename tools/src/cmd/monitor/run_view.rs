@@ -21,13 +21,36 @@ pub struct RunView {
     view: Dashboard,
     terminal: LiveTerminal,
     stop: Arc<AtomicBool>,
-    status_hz: f64,
+    rates: Rates,
     last_event: String,
+}
+
+/// The counts of the previous status, for the operator link's and the RS-422 side's rates.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Rates {
+    previous: Option<(f64, u64, u64)>,
+    operator_hz: f64,
+    rs422_hz: f64,
+}
+
+impl Rates {
+    /// Datagrams accepted and RS-422 polls per second since the previous status.
+    fn update(&mut self, status: &RunStatus) {
+        let now = (status.cycle.at_s, status.link.accepted, status.rs422.polls);
+        if let Some((t, accepted, polls)) = self.previous {
+            let dt_s = now.0 - t;
+            if dt_s > 0.0 {
+                self.operator_hz = now.1.saturating_sub(accepted) as f64 / dt_s;
+                self.rs422_hz = now.2.saturating_sub(polls) as f64 / dt_s;
+            }
+        }
+        self.previous = Some(now);
+    }
 }
 
 impl RunView {
     /// Take over the terminal for the run titled `title`; a key q sets `stop`.
-    pub fn open(title: &str, stop: Arc<AtomicBool>, status_hz: f64) -> Result<Self, ToolError> {
+    pub fn open(title: &str, stop: Arc<AtomicBool>) -> Result<Self, ToolError> {
         let mut view = Dashboard::new(
             format!("drivebus run  {title}"),
             SignalKind::Velocity,
@@ -41,14 +64,15 @@ impl RunView {
             view,
             terminal: LiveTerminal::open()?,
             stop,
-            status_hz,
+            rates: Rates::default(),
             last_event: "-".into(),
         })
     }
 }
 
 /// The rows and signals of `status` into `d`.
-pub fn fill(d: &mut Dashboard, status: &RunStatus, status_hz: f64, last_event: &str) {
+pub fn fill(d: &mut Dashboard, status: &RunStatus, rates: &mut Rates, last_event: &str) {
+    rates.update(status);
     let c = &status.cycle;
     let state = c.state.map_or("-", StopState::name);
     d.summary = format!(
@@ -70,14 +94,17 @@ pub fn fill(d: &mut Dashboard, status: &RunStatus, status_hz: f64, last_event: &
             name: "operator".into(),
             state: format!("{} accepted", status.link.accepted),
             errors: format!("{} dropped", status.link.dropped()),
-            rate_hz: status_hz,
+            rate_hz: rates.operator_hz,
             fault: false,
         },
         Row {
             name: "RS-422".into(),
-            state: "polling".into(),
+            state: format!(
+                "{} polls {} servo writes",
+                status.rs422.polls, status.rs422.servo_writes
+            ),
             errors: format!("{}", status.rs422.errors),
-            rate_hz: status_hz,
+            rate_hz: rates.rs422_hz,
             fault: status.rs422.errors > 0,
         },
     ];
@@ -96,7 +123,7 @@ pub fn fill(d: &mut Dashboard, status: &RunStatus, status_hz: f64, last_event: &
 
 impl RunSink for RunView {
     fn status(&mut self, status: &RunStatus) {
-        fill(&mut self.view, status, self.status_hz, &self.last_event);
+        fill(&mut self.view, status, &mut self.rates, &self.last_event);
         // A terminal that cannot be drawn on or read leaves the run running (the report has
         // everything); q and Ctrl-C stop it in order.
         let _ = self.terminal.draw(&self.view);
@@ -137,13 +164,24 @@ mod tests {
             cycle_hz: 1000.0,
             ..RunStatus::default()
         };
-        fill(&mut d, &status, 5.0, "-");
+        let mut rates = Rates::default();
+        fill(&mut d, &status, &mut rates, "-");
         assert_eq!(d.rows[0].state, "running");
         assert_eq!(d.rows[0].rate_hz, 1000.0);
+        // The operator's rate from the accepted datagrams between two statuses.
+        let mut later = status;
+        later.cycle.at_s = 2.5;
+        later.link.accepted = status.link.accepted + 10;
+        later.rs422.polls = status.rs422.polls + 25;
+        fill(&mut d, &later, &mut rates, "-");
+        assert_eq!(d.rows[1].rate_hz, 20.0);
+        assert_eq!(d.rows[2].rate_hz, 50.0);
+        assert_eq!(d.rows[2].state, "25 polls 0 servo writes");
         let v = d.chosen_signal().expect("velocity");
         let labels: Vec<&str> = v.traces.iter().map(|t| t.label.as_str()).collect();
         assert_eq!(labels, ["FL", "FR", "RL", "RR"]);
-        assert_eq!(v.traces[3].points.back(), Some(&(2.0, 4.0)));
+        assert_eq!(v.traces[3].points.front(), Some(&(2.0, 4.0)));
+        assert_eq!(v.traces[3].points.back(), Some(&(2.5, 4.0)));
         assert!(d.summary.contains("sync -0.500 mm"), "{}", d.summary);
     }
 }

@@ -197,7 +197,7 @@ fn sink(
     stop: Arc<AtomicBool>,
 ) -> Result<Box<dyn RunSink>, ToolError> {
     Ok(if args.tui {
-        Box::new(RunView::open(header, stop, args.status_hz)?)
+        Box::new(RunView::open(header, stop)?)
     } else {
         Box::new(StatusPrinter::new(args.status_hz))
     })
