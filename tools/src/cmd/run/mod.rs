@@ -85,6 +85,10 @@ pub struct RunArgs {
     /// second otherwise).
     #[arg(long, default_value_t = 5.0)]
     pub status_hz: f64,
+    /// Show the run in the terminal's live view (`drivebus monitor`'s widgets, fed from the
+    /// run's status) instead of the status line; q stops the run as Ctrl-C does.
+    #[arg(long, conflicts_with_all = ["sim_time", "twin", "json"])]
+    pub tui: bool,
     /// Sleep to this many microseconds before each cycle deadline, then spin (docs/timing.md).
     #[arg(long, default_value_t = 0)]
     pub spin_margin_us: u64,
@@ -148,6 +152,9 @@ pub fn run(args: RunArgs) -> Result<(), ToolError> {
             "--status-hz must be in (0, 100], got {}",
             args.status_hz
         )));
+    }
+    if args.tui {
+        crate::cmd::monitor::terminal::require_terminal()?;
     }
     if args.sim_time {
         let d = duration_s(args.duration, Some(SIM_DURATION_S))?.unwrap_or(SIM_DURATION_S);
