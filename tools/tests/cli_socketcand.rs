@@ -381,7 +381,7 @@ fn python_can_available() -> bool {
         .is_ok_and(|s| s.success());
     if !ok && std::env::var("CI").as_deref() == Ok("true") {
         panic!(
-            "python-can is not importable by {} under CI=true (.ci/run installs it: python3 -m pip install python-can)",
+            "python-can is not importable by {} under CI=true (`cargo xtask test` installs it as root: python3 -m pip install python-can)",
             python()
         );
     }

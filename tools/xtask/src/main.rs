@@ -1,7 +1,11 @@
 //! `cargo xtask`: test orchestration for drivebus.
 //!
-//! `cargo xtask test` runs, in order: `cargo fmt --all --check`, `cargo clippy --workspace --all-targets
-//! -- -D warnings`, `cargo test --workspace` (the vcan tests are `#[ignore]`d there), then the vcan suite
+//! `cargo xtask test` first sets up what the suites need ([`setup`]: as root with apt it installs
+//! the missing packages itself, saying so in one line; elsewhere it names the command, and under
+//! `CI=true` fails), then runs, in order: `cargo fmt --all --check`, `cargo clippy --locked
+//! --workspace --all-targets -- -D warnings`, `cargo doc --locked --no-deps --workspace` with
+//! `RUSTDOCFLAGS=-D warnings`, `cargo test --locked --workspace` (the vcan tests are `#[ignore]`d
+//! there), every example of the library crates on its mocks ([`examples`]), then the vcan suite
 //! natively when the host kernel has vcan, else in a QEMU TCG guest booted from a Debian kernel (cached
 //! in `target/vcan-guest/`, never installed on the host). It ends with how many vcan tests ran, passed
 //! and failed, and where, and a closing line `vcan: N passed, M failed`. Under `CI=true` a vcan suite
@@ -16,8 +20,10 @@
 //! operator link on loopback while an operator drives it, and prints what the operator kept
 //! (see [`soak`]).
 
+mod examples;
 mod guest;
 mod process;
+mod setup;
 mod soak;
 mod vcan;
 
@@ -87,13 +93,66 @@ fn target_dir(root: &Path) -> PathBuf {
 }
 
 fn cargo_step(cargo: &str, root: &Path, args: &[&str]) -> Result<(), XtaskError> {
-    let what = format!("cargo {}", args.join(" "));
+    cargo_step_env(cargo, root, args, &[])
+}
+
+fn cargo_step_env(
+    cargo: &str,
+    root: &Path,
+    args: &[&str],
+    env: &[(&str, &str)],
+) -> Result<(), XtaskError> {
+    let vars: Vec<String> = env.iter().map(|(k, v)| format!("{k}={v} ")).collect();
+    let what = format!("{}cargo {}", vars.concat(), args.join(" "));
     eprintln!("xtask: {what}");
     process::run(
-        Command::new(cargo).args(args).current_dir(root),
+        Command::new(cargo)
+            .args(args)
+            .envs(env.iter().copied())
+            .current_dir(root),
         CARGO_LIMIT,
         &what,
     )
+}
+
+/// Where the vcan suite will run: in the guest unless forced native or the host has vcan.
+fn vcan_in_guest() -> bool {
+    match std::env::var("DRIVEBUS_VCAN").ok().as_deref() {
+        Some("native") => false,
+        Some("guest") => true,
+        _ => !vcan::native_available(),
+    }
+}
+
+/// The examples step: each example's outcome and time; failures are recorded.
+fn examples_step(cargo: &str, root: &Path, target: &Path, failures: &mut Vec<String>) {
+    let start = std::time::Instant::now();
+    match examples::run_all(cargo, root, target) {
+        Ok(runs) => {
+            for r in &runs {
+                match &r.result {
+                    Ok(()) => println!(
+                        "  example {:<22} ok ({:.1} s)",
+                        r.name,
+                        r.took.as_secs_f64()
+                    ),
+                    Err(e) => {
+                        println!("  example {:<22} FAILED: {e}", r.name);
+                        failures.push(format!("example {}", r.name));
+                    }
+                }
+            }
+            println!(
+                "examples: {} ran in {:.1} s",
+                runs.len(),
+                start.elapsed().as_secs_f64()
+            );
+        }
+        Err(e) => {
+            eprintln!("xtask: FAILED: {e}");
+            failures.push("examples (build)".to_owned());
+        }
+    }
 }
 
 /// The vcan suite step: run it, print per-binary results and where it ran; failures are recorded.
@@ -167,24 +226,43 @@ fn test(ci: bool) -> ExitCode {
     let root = workspace_root();
     let target = target_dir(&root);
     let mut failures: Vec<String> = Vec::new();
-    let steps: [&[&str]; 3] = [
-        &["fmt", "--all", "--check"],
-        &[
-            "clippy",
-            "--workspace",
-            "--all-targets",
-            "--",
-            "-D",
-            "warnings",
-        ],
-        &["test", "--workspace"],
+    let guest = vcan_in_guest();
+    let kernel_cached = guest::Guest::new(target.join("vcan-guest"))
+        .cached_kernel()
+        .is_some();
+    if let Err(e) = setup::ensure(ci, guest, kernel_cached) {
+        // Under CI=true a missing package fails before anything runs.
+        eprintln!("xtask: FAILED: {e}");
+        println!("xtask: failed steps: setup");
+        return ExitCode::FAILURE;
+    }
+    let steps: [(&[&str], &[(&str, &str)]); 4] = [
+        (&["fmt", "--all", "--check"], &[]),
+        (
+            &[
+                "clippy",
+                "--locked",
+                "--workspace",
+                "--all-targets",
+                "--",
+                "-D",
+                "warnings",
+            ],
+            &[],
+        ),
+        (
+            &["doc", "--locked", "--no-deps", "--workspace"],
+            &[("RUSTDOCFLAGS", "-D warnings")],
+        ),
+        (&["test", "--locked", "--workspace"], &[]),
     ];
-    for step in steps {
-        if let Err(e) = cargo_step(&cargo, &root, step) {
+    for (step, env) in steps {
+        if let Err(e) = cargo_step_env(&cargo, &root, step, env) {
             eprintln!("xtask: FAILED: {e}");
             failures.push(format!("cargo {}", step.join(" ")));
         }
     }
+    examples_step(&cargo, &root, &target, &mut failures);
 
     let (passed, failed) = vcan_step(&cargo, &root, &target, ci, &mut failures);
     if !failures.is_empty() {
