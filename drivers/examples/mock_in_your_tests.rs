@@ -19,7 +19,7 @@ use drivebus_drivers::odrive::{AxisConfig, ManualClock, OdriveBus, OdriveError};
 use drivebus_drivers::sim::odrive::{
     FaultAction, InjectedError, MockAxisConfig, MockConfig, MockOdrive,
 };
-use drivebus_protocol::odrive::can::{AxisErrorWord, AxisState, NodeId};
+use drivebus_protocol::odrive::can::{AxisErrorWord, AxisState, Dialect, NodeId};
 
 // ---- Your code: what you want to test. -----------------------------------------------------
 
@@ -94,11 +94,7 @@ impl Rig {
         let node = NodeId::new(0)?;
         let bus = VirtualBus::new("vtest");
         let clock = ManualClock::new();
-        let mut od = OdriveBus::new(
-            bus.socket(),
-            MockConfig::v06(node).dialect,
-            Arc::new(clock.clone()),
-        );
+        let mut od = OdriveBus::new(bus.socket(), Dialect::V06, Arc::new(clock.clone()));
         od.add_axis(node, AxisConfig::default())?;
         let config = MockConfig::v06(node).map_axes(MockAxisConfig::calibrated);
         // The board moves the shared clock as it advances.

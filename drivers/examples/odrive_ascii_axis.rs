@@ -38,10 +38,7 @@ async fn main() -> Result<(), Error> {
         Some(path) => PathBuf::from(path),
         None => {
             let pty = pty_pair()?;
-            let board = match dialect {
-                Dialect::V06 => MockConfig::v06(NodeId::new(0)?),
-                Dialect::V05 => MockConfig::v05(NodeId::new(0)?, NodeId::new(1)?),
-            };
+            let board = MockConfig::board(dialect, NodeId::new(0)?)?;
             let mock = AsciiMock::new(board.map_axes(MockAxisConfig::calibrated));
             ascii::serve(Arc::new(Mutex::new(mock)), pty.device_end);
             pty.path

@@ -43,11 +43,7 @@ async fn main() -> Result<(), Error> {
         Err(_) => {
             // A mock board on the same virtual bus, stepped every millisecond on real time.
             let bus = VirtualBus::new("vsim0");
-            let board = match dialect {
-                Dialect::V06 => MockConfig::v06(node),
-                Dialect::V05 => MockConfig::v05(node, NodeId::new(node.get() + 1)?),
-            };
-            let board = board.map_axes(MockAxisConfig::calibrated);
+            let board = MockConfig::board(dialect, node)?.map_axes(MockAxisConfig::calibrated);
             let mock = realtime::spawn(vec![MockOdrive::new(bus.socket(), board)]);
             let result = run(OdriveBus::new(bus.socket(), dialect, clock), node).await;
             mock.stop();

@@ -12,7 +12,7 @@
 //! that could not run is a failure; elsewhere it is skipped with one line saying why and what to
 //! install. `DRIVEBUS_VCAN=native|guest` forces where it runs.
 //!
-//! `cargo xtask vcan` runs only the vcan suite; `cargo xtask bench-vcan` runs the `can_roundtrip` bench
+//! `cargo xtask examples` runs only the examples step; `cargo xtask vcan` runs only the vcan suite; `cargo xtask bench-vcan` runs the `can_roundtrip` bench
 //! in the guest. `cargo xtask guest-script FILE` boots the same guest and runs FILE (as root, in the host root);
 //! it is how the committed candump fixture was recorded.
 //!
@@ -70,6 +70,9 @@ impl XtaskError {
         XtaskError::Io { what, source }
     }
 }
+
+/// One cargo step of `cargo xtask test`: its arguments and extra environment.
+type CargoStep<'a> = (&'a [&'a str], &'a [(&'a str, &'a str)]);
 
 /// A long limit for the cargo steps (a cold build on a 2-core machine).
 const CARGO_LIMIT: Duration = Duration::from_secs(2400);
@@ -236,7 +239,7 @@ fn test(ci: bool) -> ExitCode {
         println!("xtask: failed steps: setup");
         return ExitCode::FAILURE;
     }
-    let steps: [(&[&str], &[(&str, &str)]); 4] = [
+    let steps: [CargoStep; 4] = [
         (&["fmt", "--all", "--check"], &[]),
         (
             &[
@@ -293,6 +296,17 @@ fn main() -> ExitCode {
                 ExitCode::FAILURE
             }
         }
+        Some("examples") => {
+            let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".to_owned());
+            let root = workspace_root();
+            let mut failures = Vec::new();
+            examples_step(&cargo, &root, &target_dir(&root), &mut failures);
+            if failures.is_empty() {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::FAILURE
+            }
+        }
         Some("bench-vcan") => {
             let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".to_owned());
             let root = workspace_root();
@@ -342,7 +356,7 @@ fn main() -> ExitCode {
         }
         _ => {
             eprintln!(
-                "usage: cargo xtask test | vcan | bench-vcan | guest-script FILE | soak [--seconds 60]"
+                "usage: cargo xtask test | examples | vcan | bench-vcan | guest-script FILE | soak [--seconds 60]"
             );
             ExitCode::from(2)
         }

@@ -3,7 +3,7 @@
 
 use std::time::Duration;
 
-use drivebus_protocol::odrive::can::{Dialect, NodeId, SdoValue};
+use drivebus_protocol::odrive::can::{CanError, Dialect, NodeId, SdoValue};
 
 use crate::sim::physics::WheelMotorParams;
 
@@ -121,6 +121,15 @@ impl MockConfig {
         Self::with_axes(Dialect::V06, vec![MockAxisConfig::new(node)])
     }
 
+    /// The usual board of `dialect` with its first axis on `first`: a v3.6 on 0.5 (two axes,
+    /// `first` and `first + 1`, refused when that passes node 63), a Pro on 0.6 (one axis).
+    pub fn board(dialect: Dialect, first: NodeId) -> Result<Self, CanError> {
+        Ok(match dialect {
+            Dialect::V05 => Self::v05(first, NodeId::new(first.get().saturating_add(1))?),
+            Dialect::V06 => Self::v06(first),
+        })
+    }
+
     /// A board of `dialect` with the given axes.
     pub fn with_axes(dialect: Dialect, axes: Vec<MockAxisConfig>) -> Self {
         Self {
@@ -154,5 +163,31 @@ impl MockConfig {
     pub fn map_axes(mut self, f: impl Fn(MockAxisConfig) -> MockAxisConfig) -> Self {
         self.axes = self.axes.into_iter().map(f).collect();
         self
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn n(id: u8) -> NodeId {
+        NodeId::new(id).expect("node id")
+    }
+
+    #[test]
+    fn the_usual_board_of_each_dialect() {
+        let v05 = MockConfig::board(Dialect::V05, n(4)).expect("v3.6");
+        assert_eq!(v05.dialect, Dialect::V05);
+        let nodes: Vec<u8> = v05.axes.iter().map(|a| a.node_id.get()).collect();
+        assert_eq!(nodes, vec![4, 5]);
+        assert_eq!(v05.fw_version, (0, 5, 6));
+        let v06 = MockConfig::board(Dialect::V06, n(63)).expect("Pro");
+        assert_eq!(v06.axes.len(), 1);
+        assert_eq!(v06.fw_version, (0, 6, 11));
+        // A v3.6's second axis would be node 64.
+        assert_eq!(
+            MockConfig::board(Dialect::V05, n(63)).map(|c| c.axes.len()),
+            Err(CanError::NodeIdOutOfRange { node_id: 64 })
+        );
     }
 }
