@@ -164,7 +164,7 @@ pub fn run_case_with(
     feedback_gain_scale: [f64; 2],
 ) -> Result<LiftMetrics, TwinError> {
     let cfg = case_config(strategy, case, seed, setup, feedback_gain_scale)?;
-    let r = super::run(Some(&cfg), None, cfg.profile.duration_s(), false)?;
+    let r = super::run(Some(&cfg), None, cfg.reference.duration_s(), false)?;
     r.state
         .lift
         .as_ref()

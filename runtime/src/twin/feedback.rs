@@ -13,6 +13,10 @@
 //!   encoder sampled the shaft (0.2 ms by default \[A\]: an assumption, about one encoder
 //!   communication cycle; no reference gives it).
 //!
+//! - [`Feedback::Counter`]: the simulated machine's counter input as `drivebus run` reads it:
+//!   the mock amplifier's encoder pulses through the host's electronic gear (`[mrj4.gear]`,
+//!   counts = pulses x CDV / CMX; the built-in machine's 1:1 is the 22-bit count), no delay.
+//!
 //! Noise: a quadrature counter adds no noise of its own; its error is the quantisation. The
 //! configurable Gaussian noise `noise_rad` stands for the jitter of the encoder reading inside the
 //! amplifier, so it is added to the shaft angle *before* the path quantises it (on the A/B path
@@ -42,6 +46,11 @@ pub enum Feedback {
         /// Delay from the encoder sampling the shaft to the pulses reaching the counter, s.
         delay_s: f64,
     },
+    /// The simulated machine's counter input: `counts_per_rev` counts per revolution, no delay.
+    Counter {
+        /// Counts per motor revolution.
+        counts_per_rev: u32,
+    },
 }
 
 impl Feedback {
@@ -69,13 +78,21 @@ impl Feedback {
                     value: f64::from(pulses_per_rev),
                     why: "must be > 0 and x4 must fit in u32",
                 }),
+            Feedback::Counter { counts_per_rev } if counts_per_rev > 0 => {
+                Ok(Encoder { counts_per_rev })
+            }
+            Feedback::Counter { counts_per_rev } => Err(TwinError::Param {
+                name: "counter counts_per_rev",
+                value: f64::from(counts_per_rev),
+                why: "must be > 0",
+            }),
         }
     }
 
     /// The path's delay, s.
     pub fn delay_s(&self) -> f64 {
         match *self {
-            Feedback::MotorEncoder22Bit => 0.0,
+            Feedback::MotorEncoder22Bit | Feedback::Counter { .. } => 0.0,
             Feedback::AbOutput { delay_s, .. } => delay_s,
         }
     }
@@ -85,6 +102,7 @@ impl Feedback {
         match self {
             Feedback::MotorEncoder22Bit => "22-bit motor encoder",
             Feedback::AbOutput { .. } => "A/B pulse output x4",
+            Feedback::Counter { .. } => "the machine's counter input",
         }
     }
 
@@ -102,6 +120,11 @@ impl Feedback {
                 e.counts_per_rev,
                 lead_mm * 1e3 / f64::from(e.counts_per_rev),
                 delay_s * 1e3
+            ),
+            (Ok(e), Feedback::Counter { .. }) => format!(
+                "the machine's counter input {} counts/rev ({:.4} um/count), no delay",
+                e.counts_per_rev,
+                lead_mm * 1e3 / f64::from(e.counts_per_rev)
             ),
             (Ok(e), Feedback::MotorEncoder22Bit) => format!(
                 "22-bit motor encoder {} counts/rev ({:.4} um/count), no delay",
@@ -149,7 +172,7 @@ impl Measurement {
     pub fn with_default_noise(feedback: Feedback) -> Self {
         let noise_rad = match feedback {
             Feedback::MotorEncoder22Bit => Self::ENCODER_22BIT_NOISE_RAD,
-            Feedback::AbOutput { .. } => 0.0,
+            Feedback::AbOutput { .. } | Feedback::Counter { .. } => 0.0,
         };
         Self {
             feedback,

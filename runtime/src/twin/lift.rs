@@ -21,12 +21,26 @@ use crate::control::lift_loop::LiftLoopParams;
 use crate::control::lift_pair::LiftPair;
 use crate::control::sync::SyncStrategy;
 use crate::control::trajectory::{LiftLimits, LiftProfile};
+use crate::forklift::config::ForkliftConfig;
 
 use super::error::TwinError;
 use super::feedback::{FeedbackPath, Measurement};
 use super::figures::LiftFiguresAccumulator;
-use super::jitter::JitterSource;
+use super::jitter::{CycleJitter, JitterSource};
 use super::plant::SimSettings;
+use super::reference::{LiftReference, RampReference};
+
+/// When the twin's controller cycles run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum CycleTiming {
+    /// Late by draws from `[sim.effects] cycle_lateness_us` when effects are on, on the grid
+    /// otherwise (the paper's experiment).
+    FromEffects,
+    /// On the grid, as the simulated-time runner runs its cycles.
+    Grid,
+    /// Late by draws from a measured lateness (a real-time run's own histogram).
+    Measured(CycleJitter),
+}
 
 /// Everything a lift twin run needs.
 #[derive(Debug, Clone, PartialEq)]
@@ -53,8 +67,24 @@ pub struct LiftTwinConfig {
     pub seed: u64,
     /// Lift limits the profile is checked against.
     pub limits: LiftLimits,
-    /// The lift cycle to run.
-    pub profile: LiftProfile,
+    /// The lift reference to follow.
+    pub reference: LiftReference,
+    /// When the controller's cycles run.
+    pub timing: CycleTiming,
+    /// Whether the amplifiers start as if they had been holding the carriers (their speed
+    /// integrators carrying the load); `false`: they come on at the start with the brake
+    /// released and their integrators empty, as a mock amplifier at servo-on (the carriers sag
+    /// until the loops catch them).
+    pub start_holding: bool,
+    /// When the amplifiers come on, s: before it they are servo off (the brakes hold), the
+    /// loops rest at the measured positions and the commands are 0 V, as the machine's lift
+    /// before its amplifiers report ready after bring-up; the figures start `settle_s` after
+    /// it. 0: on from the start.
+    pub ready_at_s: f64,
+    /// Whether a command reaches the amplifiers one cycle after it was computed (the paper
+    /// experiment's sample-and-hold with a sample of delay, the pole design's assumption);
+    /// `false`: in the cycle that computed it, as the runner writes its outputs.
+    pub command_one_cycle_late: bool,
     /// Metrics ignore the first this-many seconds (the loops catching the load after release).
     pub settle_s: f64,
     /// Supervision stops the run if the carriers differ by more than this, mm.
@@ -95,10 +125,82 @@ impl LiftTwinConfig {
             measurement: *measurement,
             seed,
             limits,
-            profile: LiftProfile::experiment(&limits)?,
+            reference: LiftReference::Profile(LiftProfile::experiment(&limits)?),
+            timing: CycleTiming::FromEffects,
+            command_one_cycle_late: true,
+            start_holding: true,
+            ready_at_s: 0.0,
             settle_s: 1.0,
             sync_limit_mm: 5.0,
             repeat: false,
+        })
+    }
+
+    /// The twin of the simulated machine of `config` as `drivebus run` runs it on simulated
+    /// time with `strategy` and the operator's lift targets `targets` (repeating every
+    /// `cycle_s`): the config's `[sim]` plants, loads and seed, its amplifier settings, lift
+    /// loop and rate, the machine's reference (the targets at the operator's send rate through
+    /// its ramp at `[limits]`), its feedback (the mock amplifier's encoder pulses through the
+    /// host's electronic gear, no delay), the command written in the cycle that computed it,
+    /// the cycles on the grid, and the figures relative to where the carriers started (as the
+    /// machine's encoders count). Refused if the lift rate is not a whole number of Hz.
+    pub fn of_machine(
+        config: &ForkliftConfig,
+        strategy: SyncStrategy,
+        targets: fn(f64) -> f64,
+        cycle_s: f64,
+    ) -> Result<Self, TwinError> {
+        let hz = config.rates.lift_loop_hz;
+        if !(hz >= 1.0 && hz.fract() == 0.0 && hz <= f64::from(super::PHYSICS_HZ)) {
+            return Err(TwinError::Param {
+                name: "rates.lift_loop_hz",
+                value: hz,
+                why: "the twin runs the lift at a whole number of Hz up to its physics rate",
+            });
+        }
+        let gear = &config.mrj4.gear;
+        let counts_per_rev = (f64::from(gear.encoder_pulses_per_rev) * f64::from(gear.cdv)
+            / f64::from(gear.cmx.max(1)))
+        .round();
+        let l = &config.limits;
+        let limits = LiftLimits {
+            stroke_mm: LiftLimits::default().stroke_mm,
+            max_speed_mm_s: l.lift_speed_mm_s,
+            max_accel_mm_s2: l.lift_accel_mm_s2,
+        };
+        let reference = RampReference::new(
+            targets,
+            crate::forklift::runner::OPERATOR_PERIOD_S,
+            cycle_s,
+            l.lift_speed_mm_s,
+            l.lift_accel_mm_s2,
+            [l.lift_min_mm, l.lift_max_mm],
+            crate::forklift::plant::START_HEIGHT_MM,
+        );
+        Ok(Self {
+            control_hz: hz as u32,
+            loop_params: config.lift_loop_params(),
+            feedback_gain_scale: [1.0; 2],
+            strategy,
+            loads_kg: config.sim.load_kg,
+            sim: config.sim.clone(),
+            amplifier: config.mrj4.clone(),
+            measurement: Measurement {
+                feedback: super::feedback::Feedback::Counter {
+                    counts_per_rev: counts_per_rev as u32,
+                },
+                noise_rad: 0.0,
+            },
+            seed: config.sim.seed,
+            limits,
+            reference: LiftReference::Ramp(reference),
+            timing: CycleTiming::Grid,
+            command_one_cycle_late: false,
+            start_holding: false,
+            ready_at_s: 0.0,
+            settle_s: crate::forklift::runner::cycle_task::LIFT_SETTLE_S,
+            sync_limit_mm: config.safety.sync_error_limit_mm,
+            repeat: true,
         })
     }
 }
@@ -171,7 +273,11 @@ pub struct LiftPart {
     pallet: Option<PalletCoupling>,
     pair: LiftPair,
     pending_v: [f64; 2],
-    profile: LiftProfile,
+    reference: LiftReference,
+    origin_mm: f64,
+    command_one_cycle_late: bool,
+    period_s: f64,
+    ready_at_s: f64,
     feedback: FeedbackPath,
     lead_mm: f64,
     limit_v: f64,
@@ -225,14 +331,16 @@ impl LiftPart {
             ..lp
         });
         let mut pair = LiftPair::with_loops(loops, cfg.strategy)?;
-        let start_mm = cfg.profile.start_mm();
+        let start_mm = cfg.reference.start_mm();
         let mut plants = cfg.sim.lift_plants(cfg.loads_kg, cfg.seed);
         for p in &mut plants {
             p.stroke_mm = cfg.limits.stroke_mm;
         }
         let servos = plants.map(|p| {
             let mut s = Servo::new(&cfg.amplifier, &p, start_mm);
-            s.settle_holding();
+            if cfg.start_holding {
+                s.settle_holding();
+            }
             s
         });
         let servo_params =
@@ -252,7 +360,12 @@ impl LiftPart {
         } else {
             0
         };
-        let jitter = cfg.sim.jitter().map(|j| Jitter {
+        let jitter = match cfg.timing {
+            CycleTiming::FromEffects => cfg.sim.jitter(),
+            CycleTiming::Grid => None,
+            CycleTiming::Measured(j) => Some(j),
+        };
+        let jitter = jitter.map(|j| Jitter {
             source: JitterSource::new(j, cfg.seed ^ 0x717e_0000),
             due_step: None,
         });
@@ -260,11 +373,18 @@ impl LiftPart {
             lead_mm: servos[0].mechanics().params().lead_mm,
             servos,
             servo_params,
-            inputs: [on; 2],
+            inputs: [ServoInputs {
+                servo_on: cfg.ready_at_s <= 0.0,
+                ..on
+            }; 2],
             pallet: cfg.sim.pallet(cfg.loads_kg),
             pair,
             pending_v: [0.0; 2],
-            profile: cfg.profile.clone(),
+            origin_mm: cfg.reference.origin_mm(),
+            reference: cfg.reference.clone(),
+            command_one_cycle_late: cfg.command_one_cycle_late,
+            period_s: lp.period_s,
+            ready_at_s: cfg.ready_at_s,
             feedback,
             limit_v: lp.command_limit_v,
             settle_s: cfg.settle_s,
@@ -349,22 +469,39 @@ impl LiftPart {
     #[inline]
     pub fn control_cycle(&mut self, t_s: f64) {
         // Sample-and-hold with one sample of delay: last cycle's commands reach the amplifiers now.
-        for (inp, u) in self.inputs.iter_mut().zip(self.pending_v) {
-            inp.analog_v = u;
+        if self.command_one_cycle_late {
+            for (inp, u) in self.inputs.iter_mut().zip(self.pending_v) {
+                inp.analog_v = u;
+            }
         }
         let measured = self.feedback.measure();
-        let cycle_s = self.profile.duration_s();
-        let t_profile = if self.repeat && cycle_s > 0.0 {
-            t_s % cycle_s
-        } else {
-            t_s
-        };
-        let target_mm = self.profile.sample(t_profile).position;
+        if t_s < self.ready_at_s {
+            // Not ready: servo off, the loops resting at the measured positions, 0 V.
+            self.reference.observe(t_s);
+            self.pair.settle_at(measured);
+            self.pending_v = [0.0; 2];
+            for inp in &mut self.inputs {
+                inp.analog_v = 0.0;
+            }
+            return;
+        }
+        for inp in &mut self.inputs {
+            inp.servo_on = true;
+        }
+        let target_mm = self.reference.next_mm(t_s, self.period_s, self.repeat);
         let to_rad = std::f64::consts::TAU / self.lead_mm;
-        let out = self.pair.update(target_mm * to_rad, measured);
+        let out = self
+            .pair
+            .update((target_mm + self.origin_mm) * to_rad, measured);
         self.pending_v = out.commands_v;
-        let h = [0, 1].map(|i| self.servos[i].mechanics().height_mm());
-        if t_s >= self.settle_s {
+        if !self.command_one_cycle_late {
+            // Written in the cycle that computed it, as the runner writes its outputs.
+            for (inp, u) in self.inputs.iter_mut().zip(self.pending_v) {
+                inp.analog_v = u;
+            }
+        }
+        let h = [0, 1].map(|i| self.servos[i].mechanics().height_mm() - self.origin_mm);
+        if t_s >= self.ready_at_s + self.settle_s {
             let a = &mut self.acc;
             a.figures.add(target_mm, h);
             for i in 0..2 {
@@ -380,8 +517,8 @@ impl LiftPart {
                 target_mm,
                 height_mm: h,
                 reference_mm: [
-                    out.references_rad[0] / to_rad,
-                    out.references_rad[1] / to_rad,
+                    out.references_rad[0] / to_rad - self.origin_mm,
+                    out.references_rad[1] / to_rad - self.origin_mm,
                 ],
                 command_v: out.commands_v,
                 torque_nm: [0, 1].map(|i| self.servos[i].state().torque_nm),
@@ -553,7 +690,7 @@ mod tests {
                     LiftTwinConfig::experiment(SyncStrategy::CrossCoupled(gains), loads, 7)
                         .expect("config");
                 cfg.sim.effects.enabled = on;
-                let r = super::super::run(Some(&cfg), None, cfg.profile.duration_s(), false)
+                let r = super::super::run(Some(&cfg), None, cfg.reference.duration_s(), false)
                     .expect("runs without a stop");
                 let m = r.state.lift.as_ref().expect("lift").metrics();
                 assert!(m.lift_max_mm.iter().all(|h| *h > 89.8), "{loads:?}: {m:?}");

@@ -17,6 +17,7 @@ pub mod lift;
 pub mod noise;
 pub mod output;
 pub mod plant;
+pub mod reference;
 
 use crate::control::sync::SyncStrategy;
 use crate::schedule::{
@@ -28,8 +29,9 @@ pub use error::TwinError;
 pub use feedback::{Feedback, Measurement};
 pub use figures::{LiftFigures, LiftFiguresAccumulator, lift_figures};
 pub use jitter::CycleJitter;
-pub use lift::{LiftMetrics, LiftPart, LiftSample, LiftTwinConfig};
+pub use lift::{CycleTiming, LiftMetrics, LiftPart, LiftSample, LiftTwinConfig};
 pub use plant::{SimPlants, SimSettings};
+pub use reference::{LiftReference, RampReference};
 
 /// Rate of the physics task, Hz.
 pub const PHYSICS_HZ: u32 = 10_000;
@@ -175,17 +177,51 @@ pub struct MissionReport {
     pub simulated_s: f64,
 }
 
+/// The operator's lift targets of the built-in missions (`forklift::runner::lift_cycle`), mm.
+fn mission_lift_targets(t_s: f64) -> f64 {
+    crate::forklift::runner::lift_cycle(t_s).map_or(0.0, |i| f64::from(i.lift_target_mm))
+}
+
 /// Run `mission` on the twin for `duration_s` of simulated time with noise seed `seed` and return
-/// its metrics. The lift cycle and the rectangle repeat if the duration outlasts them (both end
-/// where they start, at rest); metrics cover the whole run after the first second.
+/// its metrics: [`run_mission_ready_at`] with the lift ready from the start.
 pub fn run_mission(
     mission: &Mission,
     duration_s: f64,
     seed: u64,
 ) -> Result<MissionReport, TwinError> {
+    run_mission_ready_at(mission, duration_s, seed, 0.0)
+}
+
+/// Run `mission` on the twin for `duration_s` of simulated time with noise seed `seed`, the
+/// lift's amplifiers coming on at `ready_at_s` (a run's moment its lift came ready), and return
+/// its metrics. The lift is the twin of the built-in simulated machine as `drivebus run
+/// --sim-time` runs it ([`LiftTwinConfig::of_machine`]: its plants and effects, its lift
+/// reference from the mission's targets, its feedback and cycle timing), with `loads_kg` and
+/// `seed`; its figures are the run report's (relative to where the carriers started, from a
+/// second after the lift came ready). The rectangle repeats if the duration outlasts it; drive metrics
+/// cover the whole run after the first second.
+pub fn run_mission_ready_at(
+    mission: &Mission,
+    duration_s: f64,
+    seed: u64,
+    ready_at_s: f64,
+) -> Result<MissionReport, TwinError> {
+    let machine = crate::forklift::plant::builtin_config().map_err(|_| TwinError::Param {
+        name: "built-in machine config",
+        value: 0.0,
+        why: "must load (a defect of the built-in config)",
+    })?;
     let lift_cfg = |loads_kg, strategy| -> Result<LiftTwinConfig, TwinError> {
-        let mut c = LiftTwinConfig::experiment(strategy, loads_kg, seed)?;
-        c.repeat = true;
+        let mut c = LiftTwinConfig::of_machine(
+            &machine,
+            strategy,
+            mission_lift_targets,
+            crate::forklift::runner::LIFT_CYCLE_S,
+        )?;
+        c.loads_kg = loads_kg;
+        c.seed = seed;
+        c.sim.seed = seed;
+        c.ready_at_s = ready_at_s;
         Ok(c)
     };
     let drive_cfg = || -> Result<DriveTwinConfig, TwinError> {

@@ -324,7 +324,7 @@ fn run_lift(args: &LiftArgs) -> Result<(), ToolError> {
                 for st in &strategies {
                     let cfg = experiment::case_config(*st, case, args.seed, &s, [1.0; 2])
                         .map_err(failed)?;
-                    let mut r = twin::run(Some(&cfg), None, cfg.profile.duration_s(), true)
+                    let mut r = twin::run(Some(&cfg), None, cfg.reference.duration_s(), true)
                         .map_err(failed)?;
                     let samples = r
                         .state

@@ -53,8 +53,9 @@ pub struct ServoTuning {
     pub speed_integral_fraction: f64,
     /// Position loop gain, 1/s.
     pub position_gain_per_s: f64,
-    /// Largest integration step, s (longer steps are split).
-    pub max_step_s: f64,
+    /// The loops' sampling period, ns: the servo runs its loops and integrates the mechanics on
+    /// this fixed grid whatever steps its caller takes (see [`Servo::step`]).
+    pub sample_period_ns: u64,
 }
 
 impl Default for ServoTuning {
@@ -63,7 +64,7 @@ impl Default for ServoTuning {
             speed_bandwidth_rad_s: None,
             speed_integral_fraction: 0.25,
             position_gain_per_s: 40.0,
-            max_step_s: 2.5e-4,
+            sample_period_ns: Servo::SAMPLE_PERIOD_NS,
         }
     }
 }
@@ -153,6 +154,7 @@ pub struct Servo {
     origin_counts: i64,
     noise: GaussianNoise,
     input_v: f64,
+    pending_ns: u64,
 }
 
 /// A snapshot of the servo for the status display.
@@ -191,6 +193,13 @@ pub struct ServoState {
 }
 
 impl Servo {
+    /// The loops' default sampling period, ns (10 kHz \[A\]: a digital amplifier's speed loop
+    /// is sampled; the MR-J4's own rate is not in docs/mrj4.md). The twin steps by exactly this
+    /// and the simulated machine by 250 us between its 1 ms cycles, so at every controller
+    /// cycle both have sampled the same instants and drawn the same analog noise: one plant
+    /// whatever clock steps it.
+    pub const SAMPLE_PERIOD_NS: u64 = 100_000;
+
     /// A servo on `plant` (the identified model with its parts, load and effects), the carrier
     /// resting at `height_mm`.
     pub fn new(settings: &Mrj4Settings, plant: &LiftPlant, height_mm: f64) -> Self {
@@ -229,6 +238,7 @@ impl Servo {
             base_on: false,
             origin_counts,
             input_v: 0.0,
+            pending_ns: 0,
         }
     }
 
@@ -287,7 +297,11 @@ impl Servo {
         self.command_enc = self.encoder.counts(self.mech.angle_rad()) as f64;
     }
 
-    /// Advance by `dt_s`; returns an alarm the supervision raised in this step, if any.
+    /// Advance by `dt_s`; returns an alarm the supervision raised in this step, if any. The
+    /// loops run on the fixed grid of [`ServoTuning::sample_period_ns`]: a step covers the
+    /// samples that fall within it and carries the remainder (under one period) to the next
+    /// step, so the sampled loops, the mechanics' integration and the noise's draws do not
+    /// depend on how the caller divides time.
     pub fn step(
         &mut self,
         dt_s: f64,
@@ -297,9 +311,13 @@ impl Servo {
         if !(dt_s > 0.0 && dt_s.is_finite()) {
             return None;
         }
-        let n = (dt_s / self.tuning.max_step_s).ceil().max(1.0);
-        let h = dt_s / n;
-        for _ in 0..(n as u64) {
+        let period_ns = self.tuning.sample_period_ns.max(1);
+        // Whole nanoseconds: a caller's 250 us is two samples and a remainder carried exactly.
+        self.pending_ns = self.pending_ns.saturating_add((dt_s * 1e9).round() as u64);
+        let n = self.pending_ns / period_ns;
+        self.pending_ns %= period_ns;
+        let h = period_ns as f64 * 1e-9;
+        for _ in 0..n {
             if let Some(alarm) = self.substep(h, inputs, params) {
                 return Some(alarm);
             }
@@ -606,6 +624,46 @@ mod tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn the_loops_sample_the_same_instants_however_the_caller_steps() {
+        // The twin steps by 100 us, the simulated machine by 250 us: with effects on (noise,
+        // stick-slip, the DAC step) both reach the same state at each 500 us they share.
+        let s = Mrj4Settings::default();
+        let mut plant = LiftPlant::paper(100.0);
+        plant.effects = LiftEffects {
+            friction_nm: 0.08,
+            static_friction_ratio: 1.5,
+            stribeck_speed_mm_s: 0.5,
+            command_noise_v: 0.002,
+            command_offset_v: 0.005,
+            command_resolution_v: 20.0 / 4096.0,
+            seed: 3,
+            ..LiftEffects::none()
+        };
+        let p = ServoParams::speed_mode(Servo::vcm_rpm_for(&s, &plant));
+        let [mut a, mut b] = [0, 1].map(|_| {
+            let mut sv = Servo::new(&s, &plant, 20.0);
+            sv.settle_holding();
+            sv
+        });
+        let inputs = ServoInputs {
+            analog_v: 1.3,
+            st1: true,
+            ..on()
+        };
+        for _ in 0..400 {
+            for _ in 0..5 {
+                assert_eq!(a.step(1e-4, &inputs, &p), None);
+            }
+            for _ in 0..2 {
+                assert_eq!(b.step(2.5e-4, &inputs, &p), None);
+            }
+            assert_eq!(a.mechanics().angle_rad(), b.mechanics().angle_rad());
+        }
+        // Moving (1.3 V is about 3 rad/s): the samples did run.
+        assert!(a.state().speed_rpm > 20.0, "{:?}", a.state());
     }
 
     #[test]

@@ -15,7 +15,16 @@ fn the_full_stroke_runs_without_a_stop_and_the_report_has_the_papers_figures() {
     let mut cfg = config();
     cfg.sim.load_kg = [60.0, 140.0];
     let mut run = run_on(&cfg, SimFaults::default(), Box::new(drive_and_lift)).expect("bring-up");
-    run.run_for(RUN_S);
+    // When the lift came ready (the amplifiers' servo-on over RS-422 after bring-up): the twin's
+    // amplifiers come on then too.
+    let mut ready_at_s = None;
+    run.run_observed(RUN_S, |_, t, snap| {
+        if snap.lift_ready && ready_at_s.is_none() {
+            ready_at_s = Some(t);
+        }
+        true
+    });
+    let ready_at_s = ready_at_s.expect("the lift came ready");
     let report = run.finish();
     assert_eq!(report.final_state.safety, "running", "{:?}", report.events);
     let f = report.lift;
@@ -36,7 +45,7 @@ fn the_full_stroke_runs_without_a_stop_and_the_report_has_the_papers_figures() {
         loads_kg: [60.0, 140.0],
         strategy: SyncStrategy::CrossCoupled(gains),
     };
-    let twin = twin::run_mission(&mission, RUN_S, cfg.sim.seed)
+    let twin = twin::run_mission_ready_at(&mission, RUN_S, cfg.sim.seed, ready_at_s)
         .expect("twin")
         .lift
         .expect("the twin lifted");
@@ -52,28 +61,17 @@ fn the_full_stroke_runs_without_a_stop_and_the_report_has_the_papers_figures() {
         f.max_sync_mm,
         twin.max_sync_mm
     );
-    // The highest positions agree within 10 %. The micrometre figures do not (measured: RMS
-    // tracking 2.13 / 2.55 um against the twin's 1.73 / 1.90, RMS sync 0.95 against 0.63 um,
-    // max sync 6.2 against 4.3 um): the machine follows its trapezoidal lift ramp at 12 mm/s
-    // and 50 mm/s^2 between the operator's targets and measures its carriers by their encoder
-    // counts, the twin follows the cycloidal profile of the same peak speed and counts the true
-    // heights. They stay within 2x of each other.
+    // The twin is the simulated machine's own plant, reference, feedback and cycle timing
+    // (`LiftTwinConfig::of_machine`): every figure agrees within 10 % (measured: within 0.2 %).
+    let within = |m: f64, t: f64| (m - t).abs() <= 0.1 * t.abs();
     for i in 0..2 {
         let (m, t) = (f.lift_max_mm[i], twin.lift_max_mm[i]);
-        assert!(
-            (m - t).abs() <= 0.1 * t,
-            "lift_max_mm[{i}]: {m} vs twin {t}"
-        );
+        assert!(within(m, t), "lift_max_mm[{i}]: {m} vs twin {t}");
         let (m, t) = (f.rms_tracking_mm[i], twin.rms_tracking_mm[i]);
-        assert!(
-            m < 2.0 * t && t < 2.0 * m,
-            "rms_tracking_mm[{i}]: {m} vs twin {t}"
-        );
+        assert!(within(m, t), "rms_tracking_mm[{i}]: {m} vs twin {t}");
     }
-    for (m, t) in [
-        (f.rms_sync_mm, twin.rms_sync_mm),
-        (f.max_sync_mm, twin.max_sync_mm),
-    ] {
-        assert!(m < 2.0 * t && t < 2.0 * m, "sync: {m} vs twin {t}");
-    }
+    let (m, t) = (f.rms_sync_mm, twin.rms_sync_mm);
+    assert!(within(m, t), "rms_sync_mm: {m} vs twin {t}");
+    let (m, t) = (f.max_sync_mm, twin.max_sync_mm);
+    assert!(within(m, t), "max_sync_mm: {m} vs twin {t}");
 }
