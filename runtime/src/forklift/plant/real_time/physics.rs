@@ -2,6 +2,14 @@
 //! plant clock (their own fixed 125 µs internal steps), couples their wheels through the chassis,
 //! sets the pallet's forces and runs the mock MR-J4 servos by the real time elapsed since the
 //! last tick, on absolute deadlines.
+//!
+//! A starved thread (a loaded host, an emulated guest) loses plant time rather than rewriting
+//! the past: a tick integrates the servos over at most [`MAX_CATCH_UP_TICKS`] ticks of the time
+//! since the last one. While the thread did not run, the controller read encoders that did not
+//! move; integrating the whole gap afterwards would apply the last command, written at the end
+//! of the gap, over all of it, a motion nobody commanded (a hold's loops, fed frozen encoders,
+//! wind their commands up to the limit, and a 10 V command held over a 0.7 s gap moves a carrier
+//! by 12.7 mm in one tick). The time lost is counted ([`PhysicsStats::lost`]).
 
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
@@ -23,7 +31,13 @@ pub struct PhysicsStats {
     pub late_ticks: u64,
     /// The latest a tick started after its deadline.
     pub worst_lateness: Duration,
+    /// Plant time the servos did not integrate because the thread fell behind by more than
+    /// [`MAX_CATCH_UP_TICKS`] ticks.
+    pub lost: Duration,
 }
+
+/// The most ticks of elapsed time one tick integrates the servos over.
+pub const MAX_CATCH_UP_TICKS: u32 = 20;
 
 /// What the physics thread and the plant handle share.
 #[derive(Debug)]
@@ -35,6 +49,7 @@ pub(crate) struct Shared {
     ticks: AtomicU64,
     late_ticks: AtomicU64,
     worst_lateness_ns: AtomicU64,
+    lost_ns: AtomicU64,
 }
 
 /// Lock `m`, keeping the data of a poisoned lock (a panicking fault-injection closure).
@@ -56,6 +71,7 @@ impl Shared {
             ticks: AtomicU64::new(0),
             late_ticks: AtomicU64::new(0),
             worst_lateness_ns: AtomicU64::new(0),
+            lost_ns: AtomicU64::new(0),
         }
     }
 
@@ -64,6 +80,7 @@ impl Shared {
             ticks: self.ticks.load(Ordering::Relaxed),
             late_ticks: self.late_ticks.load(Ordering::Relaxed),
             worst_lateness: Duration::from_nanos(self.worst_lateness_ns.load(Ordering::Relaxed)),
+            lost: Duration::from_nanos(self.lost_ns.load(Ordering::Relaxed)),
         }
     }
 
@@ -77,6 +94,13 @@ impl Shared {
     }
 }
 
+/// Of `elapsed` since the last tick, what the servos integrate and what is lost: at most
+/// [`MAX_CATCH_UP_TICKS`] ticks.
+fn catch_up(elapsed: Duration, tick: Duration) -> (Duration, Duration) {
+    let integrated = elapsed.min(tick.saturating_mul(MAX_CATCH_UP_TICKS));
+    (integrated, elapsed - integrated)
+}
+
 /// Run the physics every `tick` on `clock` until `shared.stop` is set.
 pub(crate) fn run(shared: &Shared, clock: MonotonicClock, tick: Duration) {
     let origin = Instant::now();
@@ -86,7 +110,13 @@ pub(crate) fn run(shared: &Shared, clock: MonotonicClock, tick: Duration) {
         let woke = Instant::now();
         shared.account(woke.saturating_duration_since(deadline), tick);
         let now = clock.now();
-        let dt_s = now.saturating_sub(last).as_secs_f64();
+        let elapsed = now.saturating_sub(last);
+        let dt_s = elapsed.as_secs_f64();
+        let (servo_dt, lost) = catch_up(elapsed, tick);
+        if !lost.is_zero() {
+            let ns = u64::try_from(lost.as_nanos()).unwrap_or(u64::MAX);
+            shared.lost_ns.fetch_add(ns, Ordering::Relaxed);
+        }
         {
             let mut boards = lock(&shared.boards);
             for b in boards.iter_mut() {
@@ -95,10 +125,10 @@ pub(crate) fn run(shared: &Shared, clock: MonotonicClock, tick: Duration) {
             // The chassis couples the wheels after they stepped.
             lock(&shared.couplings).couple_wheels(&mut boards, dt_s);
         }
-        // The pallet's forces, then the servos integrate the real time since the last tick
-        // (they sub-step internally).
+        // The pallet's forces, then the servos integrate the real time since the last tick, at
+        // most MAX_CATCH_UP_TICKS of it (they sample on their own fixed grid).
         lock(&shared.couplings).load_carriers(&shared.line);
-        shared.line.step(dt_s);
+        shared.line.step(servo_dt.as_secs_f64());
         last = now;
         // Absolute deadlines: a late tick is not made up by running several at once.
         deadline += tick;
@@ -111,5 +141,24 @@ pub(crate) fn run(shared: &Shared, clock: MonotonicClock, tick: Duration) {
         }
         // Pacing of the real-time plant (not synchronisation): wait for the next deadline.
         std::thread::sleep(deadline.saturating_duration_since(Instant::now()));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_late_tick_integrates_at_most_twenty_ticks_and_counts_the_rest_as_lost() {
+        let tick = Duration::from_millis(1);
+        assert_eq!(
+            catch_up(Duration::from_micros(3_500), tick),
+            (Duration::from_micros(3_500), Duration::ZERO)
+        );
+        // A 0.7 s stall: 20 ms integrated (at 10 V, 0.36 mm of travel instead of 12.7 mm).
+        assert_eq!(
+            catch_up(Duration::from_millis(700), tick),
+            (Duration::from_millis(20), Duration::from_millis(680))
+        );
     }
 }
