@@ -8,7 +8,10 @@
 //! carriers through the feedback path ([`super::feedback`]: by default the amplifier's A/B pulse
 //! output counted x4, with its delay and quantisation), commands them with a sample-and-hold and
 //! one sample of delay (the command computed in cycle k is applied from cycle k+1), saturated at
-//! the command limit. The effects of `[sim.effects]` ([`super::plant`]): friction with stick-slip,
+//! the command limit, and follows the paper's planned lift cycle. [`LiftTwinConfig::of_machine`]
+//! is instead the twin of the simulated machine's run: its reference, feedback and timing (the
+//! command written in the cycle that computed it, the amplifiers on when the run's lift came
+//! ready). The effects of `[sim.effects]` ([`super::plant`]): friction with stick-slip,
 //! the analog path's DAC step, offset and noise, the amplifiers' speed loops tuned for the empty
 //! carriers, a pallet coupling both carriers when both are loaded, backlash, and cycle jitter
 //! drawn from the schedule's measured lateness.
