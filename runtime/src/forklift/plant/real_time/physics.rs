@@ -32,7 +32,7 @@ pub struct PhysicsStats {
     /// The latest a tick started after its deadline.
     pub worst_lateness: Duration,
     /// Plant time the servos did not integrate because the thread fell behind by more than
-    /// [`MAX_CATCH_UP_TICKS`] ticks.
+    /// 20 ticks (`MAX_CATCH_UP_TICKS`).
     pub lost: Duration,
 }
 
