@@ -1,4 +1,7 @@
-//! ODrive protocols: CAN Simple ([`can`]) and the ASCII line protocol ([`ascii`]).
+//! ODrive protocols: CAN Simple ([`can`]) and the ASCII line protocol ([`ascii`]); what both
+//! share: the error words of an axis ([`errors`]) and configuration values ([`config`]).
 
 pub mod ascii;
 pub mod can;
+pub mod config;
+pub mod errors;
