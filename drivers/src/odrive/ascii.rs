@@ -5,8 +5,8 @@
 use std::time::Duration;
 
 use drivebus_protocol::odrive::ascii::{
-    BuildError, BuildOptions, Command, DeviceError, LineEvent, LineSplitter, PropertyPath,
-    PropertyValue, Reply, ReplyError, SplitterOptions, parse_reply,
+    BuildError, BuildOptions, Command, DeviceError, InfoLine, LineEvent, LineSplitter,
+    PropertyPath, PropertyValue, Reply, ReplyError, SplitterOptions, parse_reply,
 };
 use drivebus_protocol::odrive::can::{AxisState, Dialect};
 use thiserror::Error;
@@ -313,6 +313,35 @@ impl<S: AsyncRead + AsyncWrite + Unpin> AsciiOdrive<S> {
     /// `sr`: reboot.
     pub async fn reboot(&mut self) -> Result<(), AsciiError> {
         self.send(&Command::Reboot).await
+    }
+
+    /// `ss`: save the configuration (the board reboots; 0.5 refuses silently while armed).
+    pub async fn save_configuration(&mut self) -> Result<(), AsciiError> {
+        self.send(&Command::SaveConfiguration).await
+    }
+
+    /// `se`: erase the configuration (the board reboots).
+    pub async fn erase_configuration(&mut self) -> Result<(), AsciiError> {
+        self.send(&Command::EraseConfiguration).await
+    }
+
+    /// The board's serial number: 0.5 from the `i` lines (its `r` cuts values to 9 characters,
+    /// too few for 48 bits, docs/odrive.md §7), 0.6 by `r serial_number`.
+    pub async fn serial_number(&mut self) -> Result<u64, AsciiError> {
+        match self.dialect {
+            Dialect::V05 => {
+                self.query(&Command::Info, "the serial number line", |r| match *r {
+                    Reply::Info(InfoLine::Serial(s)) => Some(s),
+                    _ => None,
+                })
+                .await
+            }
+            Dialect::V06 => Ok(self
+                .read("serial_number")
+                .await?
+                .as_i64()
+                .map_or(0, |i| i as u64)),
+        }
     }
 
     /// `f`: feedback (position turns, velocity turns/s).

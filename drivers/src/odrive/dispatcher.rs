@@ -850,6 +850,74 @@ impl<B: CanBus> OdriveBus<B> {
         Ok(())
     }
 
+    /// Async form of [`OdriveBus::sdo_read`].
+    pub async fn sdo_read_async(
+        &mut self,
+        node: NodeId,
+        endpoint_id: u16,
+        timeout: Duration,
+    ) -> Result<SdoValue, OdriveError> {
+        let sent_at = self.clock.now();
+        let seq = self.sdo_send(node, SdoOpcode::Read, endpoint_id, SdoValue::EMPTY)?;
+        let r = self
+            .wait_async(node, "TxSdo", timeout, |me| {
+                me.sdo_check(node, seq, endpoint_id)
+            })
+            .await;
+        self.note_timeout(node, Cmd::TxSdo, sent_at, &r);
+        r.map(|s| s.value)
+    }
+
+    /// Async form of [`OdriveBus::sdo_write`].
+    pub async fn sdo_write_async(
+        &mut self,
+        node: NodeId,
+        endpoint_id: u16,
+        value: SdoValue,
+        confirm: Option<Duration>,
+    ) -> Result<(), OdriveError> {
+        let sent_at = self.clock.now();
+        let seq = self.sdo_send(node, SdoOpcode::Write, endpoint_id, value)?;
+        if let Some(timeout) = confirm {
+            let r = self
+                .wait_async(node, "TxSdo confirmation", timeout, |me| {
+                    me.sdo_check(node, seq, endpoint_id)
+                })
+                .await;
+            self.note_timeout(node, Cmd::TxSdo, sent_at, &r);
+            r?;
+        }
+        Ok(())
+    }
+
+    /// 0.6: ask `node` for its Address message (an RTR on its own Address id) and return the
+    /// serial number it carries (docs/odrive.md §6).
+    pub async fn serial_number_async(
+        &mut self,
+        node: NodeId,
+        timeout: Duration,
+    ) -> Result<u64, OdriveError> {
+        if self.dialect() != Dialect::V06 {
+            return Err(OdriveError::NotInDialect {
+                what: "Address (serial number)",
+                dialect: self.dialect(),
+            });
+        }
+        self.poll()?;
+        let sent_at = self.clock.now();
+        let seq = self.send_request(node, Cmd::Address)?;
+        let r = self
+            .wait_async(node, "Address", timeout, |me| {
+                me.mirror(node)
+                    .address
+                    .filter(|a| a.seq > seq)
+                    .map(|a| Ok(a.value.serial_number))
+            })
+            .await;
+        self.note_timeout(node, Cmd::Address, sent_at, &r);
+        r
+    }
+
     // ---------------------------------------------------------------------------------------
     // Discovery
 

@@ -47,8 +47,10 @@
 pub mod ascii;
 pub mod axis;
 pub mod clock;
+pub mod config;
 pub mod dispatcher;
 pub mod error;
+pub mod errors;
 pub mod event;
 pub mod mirror;
 pub mod node_set;
@@ -61,6 +63,7 @@ pub use axis::Axis;
 pub use clock::{Clock, ManualClock, MonotonicClock};
 pub use dispatcher::{AxisConfig, DiscoveredNode, OdriveBus, RxCounters, StateRequest};
 pub use error::OdriveError;
+pub use errors::{ErrorReport, read_errors_can};
 pub use event::{EVENT_QUEUE_LEN, EventKind, OdriveEvent};
 pub use mirror::{
     AxisErrorWord, AxisMirror, BusVoltageCurrent, EncoderCount, EncoderEstimates, ErrorStatus,

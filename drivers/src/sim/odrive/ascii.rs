@@ -9,7 +9,7 @@ use drivebus_protocol::odrive::ascii::{
     AsciiLine, Command, DeviceError, InfoLine, LineEvent, LineSplitter, PropertyValue, Reply,
     SplitterOptions, parse_command,
 };
-use drivebus_protocol::odrive::can::{AxisState, ControlMode, Dialect, InputMode, Message};
+use drivebus_protocol::odrive::can::{AxisState, Cmd, ControlMode, Dialect, InputMode, Message};
 use tokio::io::{AsyncRead, AsyncReadExt, AsyncWrite, AsyncWriteExt};
 use tokio::task::JoinHandle;
 
@@ -55,6 +55,8 @@ pub struct AsciiFaults {
     pub endless_replies: bool,
     /// Print a firmware STDOUT line before each reply.
     pub stdout_noise: bool,
+    /// Go silent for good once this many `w` commands were applied (a link cut midway).
+    pub silent_after_writes: Option<u64>,
 }
 
 /// The ASCII mock: a board and its line handler.
@@ -65,6 +67,8 @@ pub struct AsciiMock {
     pub faults: AsciiFaults,
     /// Lines handled.
     pub lines: u64,
+    /// `w` commands applied.
+    pub writes: u64,
 }
 
 fn push(out: &mut Vec<u8>, reply: &Reply<'_>, checksum: bool) {
@@ -81,6 +85,7 @@ impl AsciiMock {
             board: MockOdrive::new(NullBus, cfg),
             faults: AsciiFaults::default(),
             lines: 0,
+            writes: 0,
         }
     }
 
@@ -100,8 +105,15 @@ impl AsciiMock {
 
     /// Handle one command line (without its end of line); returns the reply bytes.
     pub fn handle_line(&mut self, line: &[u8]) -> Vec<u8> {
-        self.lines += 1;
         let mut out = Vec::new();
+        if self
+            .faults
+            .silent_after_writes
+            .is_some_and(|n| self.writes >= n)
+        {
+            return out;
+        }
+        self.lines += 1;
         let axis_count = u8::try_from(self.board.axes().len()).unwrap_or(u8::MAX);
         let parsed = match parse_command(line, axis_count) {
             Ok(p) => p,
@@ -260,11 +272,10 @@ impl AsciiMock {
                 Some(v) => push(&mut out, &Reply::Value(v), ck),
                 None => push(&mut out, &Reply::Error(DeviceError::InvalidProperty), ck),
             },
-            Command::Write { path, value } => {
-                if !self.write_property(path.as_str(), value) {
-                    push(&mut out, &Reply::Error(DeviceError::InvalidProperty), ck);
-                }
-            }
+            Command::Write { path, value } => match self.write_property(path.as_str(), value) {
+                Ok(()) => self.writes += 1,
+                Err(e) => push(&mut out, &Reply::Error(e), ck),
+            },
             Command::SaveConfiguration => {
                 // 0.5: refused silently while a motor is armed (docs/odrive.md §7).
                 let armed = self
@@ -273,10 +284,11 @@ impl AsciiMock {
                     .iter()
                     .any(|a| a.state() != AxisState::Idle);
                 if !(armed && d == Dialect::V05) {
-                    self.board.reboot();
+                    self.board.save_configuration();
                 }
             }
-            Command::EraseConfiguration | Command::Reboot => self.board.reboot(),
+            Command::EraseConfiguration => self.board.erase_configuration(),
+            Command::Reboot => self.board.reboot(),
             Command::ClearErrors => self.board.clear_all_errors(),
             Command::Info => {
                 push(
@@ -329,6 +341,9 @@ impl AsciiMock {
 
     fn read_property(&self, path: &str) -> Option<PropertyValue> {
         use PropertyValue::{Float, Int};
+        if let Some((_, v)) = self.board.property(path) {
+            return Some(v.to_property());
+        }
         match path {
             "vbus_voltage" => return Some(Float(self.board.bus_voltage_v())),
             "serial_number" => return Some(Int(self.board.config().serial_number as i64)),
@@ -343,17 +358,43 @@ impl AsciiMock {
             (Dialect::V05, "error") => Int(i64::from(a.error_word())),
             (Dialect::V06, "active_errors") => Int(i64::from(a.errors06().0.bits())),
             (Dialect::V06, "disarm_reason") => Int(i64::from(a.errors06().1.bits())),
+            (Dialect::V06, "procedure_result") => match a.heartbeat() {
+                Message::Heartbeat06 {
+                    procedure_result, ..
+                } => Int(i64::from(u8::from(procedure_result))),
+                _ => return None,
+            },
+            (Dialect::V05, "motor.error") => match a.reply_axis(Cmd::GetMotorError)? {
+                // The firmware prints the u64 with %d into a 10-byte buffer: 9 characters
+                // (docs/odrive.md §7 `r`); the mock prints it whole.
+                Message::GetMotorError { motor_error } => Int(motor_error.bits() as i64),
+                _ => return None,
+            },
+            (Dialect::V05, "encoder.error") => match a.reply_axis(Cmd::GetEncoderError)? {
+                Message::GetEncoderError { encoder_error } => Int(i64::from(encoder_error.bits())),
+                _ => return None,
+            },
+            (Dialect::V05, "controller.error") => match a.reply_axis(Cmd::GetControllerError)? {
+                Message::GetControllerError { controller_error } => {
+                    Int(i64::from(controller_error.bits()))
+                }
+                _ => return None,
+            },
+            (Dialect::V05, "sensorless_estimator.error") => {
+                match a.reply_axis(Cmd::GetSensorlessError)? {
+                    Message::GetSensorlessError { sensorless_error } => {
+                        Int(i64::from(sensorless_error.bits()))
+                    }
+                    _ => return None,
+                }
+            }
             (Dialect::V05, "encoder.pos_estimate") | (Dialect::V06, "pos_estimate") => {
                 Float(a.pos_estimate_turns() as f32)
             }
             (Dialect::V05, "encoder.vel_estimate") | (Dialect::V06, "vel_estimate") => {
                 Float(a.vel_estimate_turns_s() as f32)
             }
-            (_, "controller.config.vel_limit") => Float(a.limits().0),
-            (Dialect::V05, "motor.config.current_lim")
-            | (Dialect::V06, "motor.config.current_soft_max") => Float(a.limits().1),
-            (_, "controller.config.control_mode") => Int(i64::from(u8::from(a.modes().0))),
-            (_, "controller.config.input_mode") => Int(i64::from(u8::from(a.modes().1))),
+            (Dialect::V06, "motor.config.current_soft_max") => Float(a.limits().1),
             (_, "controller.input_pos") => Float(a.inputs().0),
             (_, "controller.input_vel") => Float(a.inputs().1),
             (_, "controller.input_torque") => Float(a.inputs().2),
@@ -362,7 +403,25 @@ impl AsciiMock {
         })
     }
 
-    fn write_property(&mut self, path: &str, value: PropertyValue) -> bool {
+    /// `w`: the property tree first (a value its type refuses is `not implemented`, as the
+    /// firmware answers a value it cannot convert), then the axis's live inputs.
+    fn write_property(&mut self, path: &str, value: PropertyValue) -> Result<(), DeviceError> {
+        if let Some((ty, _)) = self.board.property(path) {
+            let v = ty
+                .from_property(value)
+                .map_err(|_| DeviceError::NotImplemented)?;
+            return if self.board.set_property(path, v) {
+                Ok(())
+            } else {
+                Err(DeviceError::NotImplemented)
+            };
+        }
+        self.write_live(path, value)
+            .then_some(())
+            .ok_or(DeviceError::InvalidProperty)
+    }
+
+    fn write_live(&mut self, path: &str, value: PropertyValue) -> bool {
         let Some((i, rest)) = Self::split_axis(path) else {
             return false;
         };
@@ -373,8 +432,7 @@ impl AsciiMock {
         };
         let int = value.as_i64();
         let f = value.as_f32();
-        let (vel_lim, cur_lim) = a.limits();
-        let (cm, im) = a.modes();
+        let (vel_lim, _) = a.limits();
         let msg = match (d, rest) {
             (_, "requested_state") => {
                 let Some(s) = int
@@ -386,39 +444,10 @@ impl AsciiMock {
                 a.request_state(s, now);
                 return true;
             }
-            (_, "controller.config.vel_limit") => Message::SetLimits {
-                vel_limit_turns_s: f,
-                current_limit_a: cur_lim,
-            },
-            (Dialect::V05, "motor.config.current_lim")
-            | (Dialect::V06, "motor.config.current_soft_max") => Message::SetLimits {
+            (Dialect::V06, "motor.config.current_soft_max") => Message::SetLimits {
                 vel_limit_turns_s: vel_lim,
                 current_limit_a: f,
             },
-            (_, "controller.config.control_mode") => {
-                let Some(m) = int
-                    .and_then(|v| u32::try_from(v).ok())
-                    .and_then(|v| ControlMode::try_from(v).ok())
-                else {
-                    return false;
-                };
-                Message::SetControllerMode {
-                    control_mode: m,
-                    input_mode: im,
-                }
-            }
-            (_, "controller.config.input_mode") => {
-                let Some(m) = int
-                    .and_then(|v| u32::try_from(v).ok())
-                    .and_then(|v| InputMode::try_from(v).ok())
-                else {
-                    return false;
-                };
-                Message::SetControllerMode {
-                    control_mode: cm,
-                    input_mode: m,
-                }
-            }
             (_, "controller.input_vel") => Message::SetInputVel {
                 vel_turns_s: f,
                 torque_ff_nm: 0.0,

@@ -8,12 +8,14 @@ use drivebus_protocol::CanFrame;
 use drivebus_protocol::odrive::can::{
     Cmd, Codec, Dialect, Message, NodeId, RebootAction, SdoOpcode, SdoValue,
 };
+use drivebus_protocol::odrive::config::{ConfigValue, ValueType};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use super::axis::MockAxis;
 use super::config::MockConfig;
 use super::faults::{FaultAction, InjectedError, TxFaults};
+use super::properties::PropertyTree;
 use crate::can::{BusEvent, CanBus};
 use crate::odrive::ManualClock;
 
@@ -51,6 +53,7 @@ pub struct MockOdrive<B: CanBus> {
     delayed: VecDeque<(Duration, CanFrame)>,
     booting_until: Option<Duration>,
     sdo: Vec<(u16, SdoValue)>,
+    props: PropertyTree,
     bus_voltage_v: f32,
     counters: MockCounters,
 }
@@ -59,12 +62,14 @@ impl<B: CanBus> MockOdrive<B> {
     /// A powered-up board on `bus` at simulated time zero.
     pub fn new(bus: B, cfg: MockConfig) -> Self {
         let codec = Codec::new(cfg.dialect);
-        let axes = cfg
+        let axes: Vec<MockAxis> = cfg
             .axes
             .iter()
             .map(|a| MockAxis::new(a.clone(), cfg.dialect, Duration::ZERO))
             .collect();
+        let props = PropertyTree::new(&cfg, &axes);
         Self {
+            props,
             bus,
             codec,
             axes,
@@ -185,6 +190,35 @@ impl<B: CanBus> MockOdrive<B> {
         self.booting_until = Some(until);
         self.delayed.clear();
         self.bus_voltage_v = self.cfg.bus_voltage_v;
+        self.props.boot(&mut self.axes, until);
+    }
+
+    /// The type and current value of a configuration property (docs/odrive.md §11).
+    pub fn property(&self, path: &str) -> Option<(ValueType, ConfigValue)> {
+        self.props.get(&self.axes, path)
+    }
+
+    /// Write a configuration property; false when there is none or the value does not fit.
+    pub fn set_property(&mut self, path: &str, v: ConfigValue) -> bool {
+        let now = self.now;
+        self.props.set(&mut self.axes, path, v, now)
+    }
+
+    /// Save the configuration and reboot (ASCII `ss`, 0.6 Reboot action 1).
+    pub fn save_configuration(&mut self) {
+        self.props.save(&self.axes);
+        self.reboot();
+    }
+
+    /// Erase the saved configuration and reboot with defaults (ASCII `se`, Reboot action 2).
+    pub fn erase_configuration(&mut self) {
+        self.props.erase();
+        self.reboot();
+    }
+
+    /// The mock's flat endpoint table (odrivetool's format) for CAN endpoint access.
+    pub fn endpoints_json(&self) -> String {
+        self.props.endpoints_json()
     }
 
     /// Run the board up to simulated time `t` in fixed steps.
@@ -402,9 +436,9 @@ impl<B: CanBus> MockOdrive<B> {
             }
             Message::Reboot05 => self.reboot(),
             Message::Reboot06 { action } => match action {
-                RebootAction::Reboot
-                | RebootAction::SaveConfiguration
-                | RebootAction::EraseConfiguration => self.reboot(),
+                RebootAction::Reboot => self.reboot(),
+                RebootAction::SaveConfiguration => self.save_configuration(),
+                RebootAction::EraseConfiguration => self.erase_configuration(),
                 RebootAction::EnterDfuMode => self.go_dfu(),
             },
             Message::EnterDfuMode => self.go_dfu(),
@@ -442,6 +476,34 @@ impl<B: CanBus> MockOdrive<B> {
     }
 
     fn on_sdo(&mut self, node: NodeId, opcode: SdoOpcode, endpoint_id: u16, value: SdoValue) {
+        // The property tree's endpoints first (docs/odrive.md §11), then the configured extras.
+        if let Some((path, ty)) = self.props.endpoint(endpoint_id) {
+            let path = path.to_owned();
+            match opcode {
+                SdoOpcode::Read => {
+                    let v = self
+                        .property(&path)
+                        .and_then(|(_, v)| ty.to_sdo(v).ok())
+                        .unwrap_or(SdoValue::EMPTY);
+                    self.transmit(
+                        node,
+                        &Message::TxSdo {
+                            endpoint_id,
+                            value: v,
+                        },
+                    );
+                }
+                SdoOpcode::Write => {
+                    let written = ty
+                        .from_sdo(&value)
+                        .is_ok_and(|v| self.set_property(&path, v));
+                    if written && self.cfg.sdo_write_confirms {
+                        self.transmit(node, &Message::TxSdo { endpoint_id, value });
+                    }
+                }
+            }
+            return;
+        }
         let Some(pos) = self.sdo.iter().position(|(id, _)| *id == endpoint_id) else {
             return;
         };

@@ -18,6 +18,7 @@ pub mod axis;
 pub mod board;
 pub mod config;
 pub mod faults;
+pub mod properties;
 pub mod realtime;
 
 pub use ascii::{AsciiFaults, AsciiMock, NullBus};
@@ -25,3 +26,4 @@ pub use axis::MockAxis;
 pub use board::{MockCounters, MockOdrive};
 pub use config::{DEFAULT_STEP, MockAxisConfig, MockConfig};
 pub use faults::{FaultAction, InjectedError, TxFaults};
+pub use properties::PropertyTree;

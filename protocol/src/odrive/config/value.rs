@@ -325,7 +325,7 @@ impl ConfigValue {
 /// to 9 characters (docs/odrive.md §7 `r`): half a unit of the last printed digit when
 /// rounded, a whole unit when cut.
 pub fn ascii_float_resolution(value: f32, cut_to_9: bool) -> f32 {
-    let mut decimals = 6i32;
+    let decimals = 6i32;
     if cut_to_9 {
         let mut digits = 1i32;
         let mut rest = value.abs().trunc();
