@@ -13,45 +13,9 @@ use std::process::{Command, Output, Stdio};
 use std::sync::mpsc;
 
 use cli_support::{
-    Killed, WAIT, assert_one_error_line, assert_success, drivebus, lines_of, next_line, scratch,
+    Killed, assert_one_error_line, assert_success, bus_serve, drivebus, drivebus_run, lines_of,
+    next_line, scratch, sim_odrive,
 };
-
-/// `drivebus bus serve` on an ephemeral loopback port: the process, its URL, its stderr lines.
-fn bus_serve() -> (Killed, String, mpsc::Receiver<String>) {
-    let child = drivebus()
-        .args(["bus", "serve", "--listen", "127.0.0.1:0"])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("start drivebus bus serve");
-    let mut serve = Killed(child);
-    let stdout = lines_of(serve.0.stdout.take().expect("stdout"));
-    let stderr = lines_of(serve.0.stderr.take().expect("stderr"));
-    let url = next_line(&stdout, "bus serve address");
-    assert!(
-        url.starts_with("socketcand://127.0.0.1:") && url.ends_with("/vcan0"),
-        "{url}"
-    );
-    let what = next_line(&stdout, "bus serve description");
-    assert!(what.contains("in-process virtual bus"), "{what}");
-    (serve, url, stderr)
-}
-
-/// `drivebus sim odrive ARGS --iface URL` running, once it says it serves.
-fn sim_odrive(url: &str, args: &[&str]) -> Killed {
-    let child = drivebus()
-        .args(["sim", "odrive", "--iface", url])
-        .args(args)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .expect("start drivebus sim odrive");
-    let mut sim = Killed(child);
-    let stdout = lines_of(sim.0.stdout.take().expect("stdout"));
-    let line = next_line(&stdout, "sim odrive ready");
-    assert!(line.starts_with("serving "), "{line}");
-    sim
-}
 
 /// `drivebus dump --json --count N ARGS` on `url`, once it listens; its stdout lines.
 fn dump_listening(url: &str, count: u32, args: &[&str]) -> (Killed, mpsc::Receiver<String>) {
@@ -73,44 +37,6 @@ fn dump_listening(url: &str, count: u32, args: &[&str]) -> (Killed, mpsc::Receiv
         "{listening}"
     );
     (dump, out)
-}
-
-/// Run a command to its end within [`WAIT`] (killed and failed past it).
-fn run_within(cmd: &mut Command, what: &str) -> Output {
-    let mut child = cmd
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap_or_else(|e| panic!("{what}: cannot start: {e}"));
-    let reader = |mut s: Box<dyn Read + Send>| {
-        let (tx, rx) = mpsc::channel();
-        std::thread::spawn(move || {
-            let mut buf = Vec::new();
-            let _ = s.read_to_end(&mut buf);
-            let _ = tx.send(buf);
-        });
-        rx
-    };
-    let out = reader(Box::new(child.stdout.take().expect("stdout")));
-    let err = reader(Box::new(child.stderr.take().expect("stderr")));
-    // Both pipes close when the process ends.
-    let stdout = out.recv_timeout(WAIT);
-    let stderr = err.recv_timeout(WAIT);
-    let (Ok(stdout), Ok(stderr)) = (stdout, stderr) else {
-        let _ = child.kill();
-        let _ = child.wait();
-        panic!("{what}: did not end within {} s", WAIT.as_secs());
-    };
-    let status = child.wait().expect("wait");
-    Output {
-        status,
-        stdout,
-        stderr,
-    }
-}
-
-fn drivebus_run(args: &[&str]) -> Output {
-    run_within(drivebus().args(args), &format!("drivebus {args:?}"))
 }
 
 fn stdout(out: &Output) -> String {

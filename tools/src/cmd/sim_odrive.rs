@@ -47,6 +47,13 @@ pub struct SimOdriveArgs {
     /// Serve one board over ASCII on a pseudo-terminal instead of CAN.
     #[arg(long)]
     pub serial: bool,
+    /// Write the first board's flat endpoint table (odrivetool's format) to this file, for
+    /// `drivebus odrive --endpoints FILE config ...` over CAN (0.6).
+    #[arg(long)]
+    pub endpoints_out: Option<std::path::PathBuf>,
+    /// ASCII fault: go silent for good once this many `w` commands were applied.
+    #[arg(long)]
+    pub silent_after_writes: Option<u64>,
     /// Stop after this many seconds (default: run until interrupted).
     #[arg(long)]
     pub duration_s: Option<f64>,
@@ -106,6 +113,14 @@ pub fn run(args: SimOdriveArgs) -> Result<(), ToolError> {
             what: "tokio runtime".into(),
             source,
         })?;
+    if let (Some(path), Some(cfg)) = (&args.endpoints_out, configs.first()) {
+        let table =
+            MockOdrive::new(drivebus_drivers::sim::odrive::NullBus, cfg.clone()).endpoints_json();
+        std::fs::write(path, table).map_err(|source| ToolError::Io {
+            what: format!("writing {}", path.display()),
+            source,
+        })?;
+    }
     rt.block_on(async move {
         if args.serial {
             let pair = pty_pair()?;
@@ -113,7 +128,9 @@ pub fn run(args: SimOdriveArgs) -> Result<(), ToolError> {
                 .into_iter()
                 .next()
                 .ok_or_else(|| ToolError::Usage("--nodes: give at least one node id".into()))?;
-            let mock = std::sync::Arc::new(std::sync::Mutex::new(AsciiMock::new(cfg)));
+            let mut m = AsciiMock::new(cfg);
+            m.faults.silent_after_writes = args.silent_after_writes;
+            let mock = std::sync::Arc::new(std::sync::Mutex::new(m));
             let task = ascii::serve(mock, pair.device_end);
             emit(&format!(
                 "{}\nserving a mock ODrive ({}) over ASCII 115200 8N1 on {}\n",

@@ -5,7 +5,7 @@
 
 use std::io::{BufRead, BufReader, Read};
 use std::path::PathBuf;
-use std::process::{Child, Command, Output};
+use std::process::{Child, Command, Output, Stdio};
 use std::sync::mpsc;
 use std::time::Duration;
 
@@ -164,4 +164,95 @@ pub fn stall_proof_sim_config(name: &str, extra: &str) -> String {
     let path = dir.join("sim.toml");
     std::fs::write(&path, text).expect("write the sim config");
     path.to_string_lossy().into_owned()
+}
+
+/// `drivebus bus serve` on an ephemeral loopback port: the process, its URL, its stderr lines.
+pub fn bus_serve() -> (Killed, String, mpsc::Receiver<String>) {
+    let child = drivebus()
+        .args(["bus", "serve", "--listen", "127.0.0.1:0"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start drivebus bus serve");
+    let mut serve = Killed(child);
+    let stdout = lines_of(serve.0.stdout.take().expect("stdout"));
+    let stderr = lines_of(serve.0.stderr.take().expect("stderr"));
+    let url = next_line(&stdout, "bus serve address");
+    assert!(
+        url.starts_with("socketcand://127.0.0.1:") && url.ends_with("/vcan0"),
+        "{url}"
+    );
+    let what = next_line(&stdout, "bus serve description");
+    assert!(what.contains("in-process virtual bus"), "{what}");
+    (serve, url, stderr)
+}
+
+/// `drivebus sim odrive ARGS --iface URL` running, once it says it serves.
+pub fn sim_odrive(url: &str, args: &[&str]) -> Killed {
+    let child = drivebus()
+        .args(["sim", "odrive", "--iface", url])
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("start drivebus sim odrive");
+    let mut sim = Killed(child);
+    let stdout = lines_of(sim.0.stdout.take().expect("stdout"));
+    let line = next_line(&stdout, "sim odrive ready");
+    assert!(line.starts_with("serving "), "{line}");
+    sim
+}
+
+/// Run a command to its end within [`WAIT`] (killed and failed past it).
+pub fn run_within(cmd: &mut Command, what: &str) -> Output {
+    let mut child = cmd
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap_or_else(|e| panic!("{what}: cannot start: {e}"));
+    let reader = |mut s: Box<dyn Read + Send>| {
+        let (tx, rx) = mpsc::channel();
+        std::thread::spawn(move || {
+            let mut buf = Vec::new();
+            let _ = s.read_to_end(&mut buf);
+            let _ = tx.send(buf);
+        });
+        rx
+    };
+    let out = reader(Box::new(child.stdout.take().expect("stdout")));
+    let err = reader(Box::new(child.stderr.take().expect("stderr")));
+    // Both pipes close when the process ends.
+    let stdout = out.recv_timeout(WAIT);
+    let stderr = err.recv_timeout(WAIT);
+    let (Ok(stdout), Ok(stderr)) = (stdout, stderr) else {
+        let _ = child.kill();
+        let _ = child.wait();
+        panic!("{what}: did not end within {} s", WAIT.as_secs());
+    };
+    let status = child.wait().expect("wait");
+    Output {
+        status,
+        stdout,
+        stderr,
+    }
+}
+
+pub fn drivebus_run(args: &[&str]) -> Output {
+    run_within(drivebus().args(args), &format!("drivebus {args:?}"))
+}
+
+/// `drivebus sim odrive --serial ARGS` running (killed when dropped), and its pty path.
+pub fn sim_odrive_serial(args: &[&str]) -> (Killed, String) {
+    let child = drivebus()
+        .args(["sim", "odrive", "--serial"])
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("start drivebus sim odrive --serial");
+    let mut sim = Killed(child);
+    let stdout = lines_of(sim.0.stdout.take().expect("stdout"));
+    let path = next_line(&stdout, "sim odrive pty path");
+    assert!(path.starts_with("/dev/"), "{path}");
+    (sim, path)
 }

@@ -26,7 +26,7 @@ pub struct Backup {
 }
 
 /// A value as JSON: floats by their shortest decimal form (0.1, not 0.10000000149).
-fn to_json(v: ConfigValue) -> Value {
+pub fn value_json(v: ConfigValue) -> Value {
     match v {
         ConfigValue::Bool(b) => Value::Bool(b),
         ConfigValue::Int(i) => json!(i),
@@ -55,7 +55,7 @@ impl Backup {
     pub fn to_json(&self) -> Value {
         let mut values = Map::new();
         for (p, v) in &self.values {
-            values.insert(p.clone(), to_json(*v));
+            values.insert(p.clone(), value_json(*v));
         }
         json!({
             "schema": BACKUP_SCHEMA,

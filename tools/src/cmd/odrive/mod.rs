@@ -1,35 +1,57 @@
-//! `drivebus odrive` (one axis: status, state, clear-errors, vel, torque, reboot) and
-//! `drivebus scan` (the nodes on a bus) over SocketCAN or socketcand (`--iface`, see `iface`).
+//! `drivebus odrive` (one axis: status, state, clear-errors, vel, torque, reboot, errors, config)
+//! over CAN (SocketCAN or socketcand, `--iface`, see `iface`) or the ASCII protocol (`--serial`),
+//! and `drivebus scan` (the nodes on a bus). Text by default, one JSON document with `--json`
+//! (docs/json/odrive.md).
 
+mod ascii;
+mod can;
+mod config;
+mod errors;
+mod report;
+
+use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Duration;
 
 use clap::{Args, Subcommand};
-use drivebus_drivers::odrive::{AxisConfig, BusVoltageCurrent, MonotonicClock, OdriveBus, Version};
-use drivebus_protocol::odrive::can::{AxisState, ControlMode, Dialect, InputMode, NodeId};
+use drivebus_drivers::odrive::{MonotonicClock, OdriveBus};
+use drivebus_protocol::odrive::can::{AxisState, Dialect, NodeId};
 
 use crate::cmd::iface;
 use crate::cmd::output::Stdout;
 use crate::error::ToolError;
+use report::Report;
 
-/// Arguments of `drivebus odrive`.
+/// Arguments of `drivebus odrive`; every option is accepted before or after the subcommand.
 #[derive(Debug, Args)]
 #[command(
-    after_help = "Example:\n  drivebus odrive --iface can0 --node 0 status\n  drivebus odrive --iface can0 --node 0 state closed-loop"
+    after_help = "Example:\n  drivebus odrive --iface can0 --node 0 status\n  drivebus odrive --iface can0 --node 0 state closed-loop\n  drivebus odrive --serial /dev/ttyACM0 --dialect 0.5 errors\n  drivebus odrive --serial /dev/ttyACM0 config set axis0.controller.config.vel_limit 20\n  drivebus odrive --node 0 --endpoints flat_endpoints.json config backup odrive0.json"
 )]
 pub struct OdriveArgs {
     /// CAN bus: can0, vcan0 or socketcand://HOST:PORT/CHANNEL.
-    #[arg(long, default_value = "can0")]
+    #[arg(long, default_value = "can0", global = true)]
     pub iface: String,
-    /// Node id of the axis.
-    #[arg(long)]
-    pub node: u8,
+    /// Node id of the axis (CAN).
+    #[arg(long, global = true)]
+    pub node: Option<u8>,
+    /// Serial port speaking the ASCII protocol (USB CDC or UART, 115200 8N1) instead of CAN.
+    #[arg(long, global = true)]
+    pub serial: Option<PathBuf>,
+    /// Axis number on the board (ASCII).
+    #[arg(long, default_value_t = 0, global = true)]
+    pub axis: u8,
     /// Firmware dialect: 0.5 or 0.6.
-    #[arg(long, default_value = "0.6")]
+    #[arg(long, default_value = "0.6", global = true)]
     pub dialect: Dialect,
     /// Reply / confirmation timeout, ms.
-    #[arg(long, default_value_t = 2000)]
+    #[arg(long, default_value_t = 2000, global = true)]
     pub timeout_ms: u64,
+    /// One JSON document on stdout (docs/json/odrive.md) instead of text.
+    #[arg(long, global = true)]
+    pub json: bool,
+    /// The device's flat endpoint table (odrivetool's flat_endpoints.json), for `config` over CAN.
+    #[arg(long, global = true)]
+    pub endpoints: Option<PathBuf>,
     /// What to do.
     #[command(subcommand)]
     pub action: OdriveAction,
@@ -41,7 +63,7 @@ pub enum OdriveAction {
     /// Heartbeat state and errors, encoder estimates, bus voltage (and version on 0.6).
     Status,
     /// Request an axis state (idle, closed-loop, full-calibration, motor-calibration,
-    /// encoder-offset-calibration, or a number) and wait for the heartbeat to confirm it.
+    /// encoder-offset-calibration, or a number) and wait for the device to confirm it.
     State {
         /// The state.
         state: String,
@@ -62,6 +84,49 @@ pub enum OdriveAction {
     },
     /// Reboot the board.
     Reboot,
+    /// Every error word of the axis by name (exit 1 when one shows an error).
+    Errors,
+    /// Read, write, save, erase, back up and restore the configuration.
+    Config {
+        /// The configuration action.
+        #[command(subcommand)]
+        action: ConfigAction,
+    },
+}
+
+/// What `drivebus odrive config` does.
+#[derive(Debug, Subcommand)]
+pub enum ConfigAction {
+    /// Read one property, e.g. axis0.controller.config.vel_limit.
+    Get {
+        /// Property path as odrivetool names it (without odrv0.).
+        path: String,
+    },
+    /// Write one property (checked against its type first, read back after); not saved.
+    Set {
+        /// Property path.
+        path: String,
+        /// The value (true/false for booleans).
+        #[arg(allow_hyphen_values = true)]
+        value: String,
+    },
+    /// Save the configuration to flash (the board reboots).
+    Save,
+    /// Erase the saved configuration (the board reboots with defaults).
+    Erase,
+    /// Write every configuration value to a JSON file.
+    Backup {
+        /// The file.
+        file: PathBuf,
+    },
+    /// Write a backup's values to the device and read each back; saved only with --save.
+    Restore {
+        /// The backup file.
+        file: PathBuf,
+        /// Save the configuration once every value read back as written.
+        #[arg(long)]
+        save: bool,
+    },
 }
 
 /// Arguments of `drivebus scan`.
@@ -126,79 +191,21 @@ fn runtime() -> Result<tokio::runtime::Runtime, ToolError> {
 
 /// Run `drivebus odrive`.
 pub fn run(args: OdriveArgs) -> Result<(), ToolError> {
-    let node = NodeId::new(args.node).map_err(|e| ToolError::Usage(format!("--node: {e}")))?;
     let timeout = Duration::from_millis(args.timeout_ms);
-    runtime()?.block_on(async move {
-        let bus = iface::open(&args.iface)?;
-        let mut od = OdriveBus::new(bus, args.dialect, Arc::new(MonotonicClock::new()));
-        od.add_axis(node, AxisConfig::default())?;
-        let mut out = Stdout::stdout();
-        match args.action {
-            OdriveAction::Status => {
-                // Listen for the cyclic messages until a heartbeat is in, at most --timeout-ms
-                // (a heartbeat comes every 100 ms by default; a loaded host may need longer).
-                let _ = od
-                    .wait_async::<()>(node, "a heartbeat", timeout, |od| {
-                        od.mirror(node).heartbeat.is_some().then_some(Ok(()))
-                    })
-                    .await;
-                let m = od.mirror(node).clone();
-                match m.heartbeat {
-                    Some(h) => out.line(format_args!(
-                        "node {}: state {} error {} procedure {:?} traj_done {}",
-                        node.get(),
-                        h.value.axis_state,
-                        h.value.axis_error,
-                        h.value.procedure_result,
-                        h.value.trajectory_done
-                    ))?,
-                    None => out.line(format_args!(
-                        "node {}: no heartbeat in {} ms",
-                        node.get(),
-                        args.timeout_ms
-                    ))?,
-                }
-                if let Some(e) = m.encoder_estimates {
-                    out.line(format_args!(
-                        "  pos {:.4} turns  vel {:.4} turns/s",
-                        e.value.pos_estimate_turns, e.value.vel_estimate_turns_s
-                    ))?;
-                }
-                match od.read_async::<BusVoltageCurrent>(node, timeout).await {
-                    Ok(b) => out.line(format_args!(
-                        "  bus {:.2} V {:.3} A",
-                        b.value.bus_voltage_v, b.value.bus_current_a
-                    ))?,
-                    Err(e) => out.line(format_args!("  bus voltage: {e}"))?,
-                }
-                if args.dialect == Dialect::V06 {
-                    match od.read_async::<Version>(node, timeout).await {
-                        Ok(v) => out.line(format_args!("  {}", v.value))?,
-                        Err(e) => out.line(format_args!("  version: {e}"))?,
-                    }
-                }
+    let mut out = Report::new(args.json);
+    runtime()?.block_on(async {
+        match &args.serial {
+            Some(path) => ascii::run(&args, path, timeout, &mut out).await,
+            None => {
+                let n = args.node.ok_or_else(|| {
+                    ToolError::Usage(
+                        "--node N is needed on CAN (or --serial PATH for ASCII)".into(),
+                    )
+                })?;
+                let node = NodeId::new(n).map_err(|e| ToolError::Usage(format!("--node: {e}")))?;
+                can::run(&args, node, timeout, &mut out).await
             }
-            OdriveAction::State { state } => {
-                let st = parse_state(&state)?;
-                let hb = od.request_state_async(node, st, timeout).await?;
-                out.line(format_args!("node {}: {}", node.get(), hb.axis_state))?;
-            }
-            OdriveAction::ClearErrors => od.axis(node)?.clear_errors()?,
-            OdriveAction::Vel { vel_turns_s } => {
-                finite("vel", vel_turns_s)?;
-                let mut ax = od.axis(node)?;
-                ax.set_controller_mode(ControlMode::VelocityControl, InputMode::Passthrough)?;
-                ax.set_input_vel(vel_turns_s, 0.0)?;
-            }
-            OdriveAction::Torque { torque_nm } => {
-                finite("torque", torque_nm)?;
-                let mut ax = od.axis(node)?;
-                ax.set_controller_mode(ControlMode::TorqueControl, InputMode::Passthrough)?;
-                ax.set_input_torque(torque_nm)?;
-            }
-            OdriveAction::Reboot => od.axis(node)?.reboot()?,
         }
-        out.flush()
     })
 }
 

@@ -1,0 +1,318 @@
+//! End to end: `drivebus odrive errors` and `drivebus odrive config ...` against the mock ODrive,
+//! over ASCII on a pseudo-terminal (`drivebus sim odrive --serial`) and over CAN 0.6 endpoint
+//! access on a bus shared through `drivebus bus serve`; every bad input of issue 14 is refused
+//! before anything is written, and an interrupted restore names what it wrote.
+
+mod cli_support;
+
+use std::process::Output;
+
+use cli_support::{
+    assert_one_error_line, assert_success, bus_serve, drivebus_run, scratch, sim_odrive,
+    sim_odrive_serial,
+};
+
+fn text(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+fn json(out: &Output) -> serde_json::Value {
+    let t = text(out);
+    serde_json::from_str(t.trim()).unwrap_or_else(|e| panic!("{t:?} is not one JSON document: {e}"))
+}
+
+/// `drivebus odrive --serial PTY --dialect 0.5 ARGS`, options after the subcommand.
+fn ascii(pty: &str, args: &[&str]) -> Output {
+    let mut all = vec!["odrive"];
+    all.extend_from_slice(args);
+    all.extend_from_slice(&["--serial", pty, "--dialect", "0.5", "--timeout-ms", "1000"]);
+    drivebus_run(&all)
+}
+
+const VEL: &str = "axis0.controller.config.vel_limit";
+
+#[test]
+fn ascii_errors_config_save_erase_backup_and_restore_on_the_mock() {
+    let (_sim, pty) = sim_odrive_serial(&["--dialect", "0.5"]);
+
+    let errors = ascii(&pty, &["errors"]);
+    assert_success(&errors);
+    assert!(
+        text(&errors).contains("motor            0x00000000  none"),
+        "{}",
+        text(&errors)
+    );
+    let doc = json(&ascii(&pty, &["errors", "--json"]));
+    assert_eq!(doc["schema"], 1);
+    assert_eq!(doc["has_error"], false);
+    let words: Vec<_> = doc["words"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|w| w["word"].clone())
+        .collect();
+    assert_eq!(
+        words,
+        ["axis", "motor", "encoder", "controller", "sensorless"]
+    );
+
+    // An uncalibrated axis refuses closed loop: the error dump names it and exits 1.
+    assert!(!ascii(&pty, &["state", "closed-loop"]).status.success());
+    let errors = ascii(&pty, &["errors"]);
+    assert!(text(&errors).contains("INVALID_STATE"), "{}", text(&errors));
+    assert_one_error_line(&errors, &["axis0 reports errors in: axis"]);
+    assert_eq!(errors.status.code(), Some(1));
+    assert_success(&ascii(&pty, &["clear-errors"]));
+
+    // get, set (read back), and each bad input refused with exit 2, the value unchanged.
+    let get = ascii(&pty, &["config", "get", VEL, "--json"]);
+    assert_eq!(json(&get)["value"], 10.0);
+    let set = ascii(&pty, &["config", "set", VEL, "12.5"]);
+    assert_success(&set);
+    assert!(
+        text(&set).contains("set to 12.5 (was 10)"),
+        "{}",
+        text(&set)
+    );
+    for (args, needle) in [
+        (
+            vec!["config", "set", "axis0.no.such.path", "1"],
+            "no such property",
+        ),
+        (
+            vec!["config", "set", VEL, "fast"],
+            "'fast' is not a float value",
+        ),
+        (
+            vec!["config", "set", "axis0.config.can.node_id", "4294967296"],
+            "out of range for uint32",
+        ),
+        (
+            vec!["config", "set", "axis0.config.enable_watchdog", "2"],
+            "out of range for bool",
+        ),
+    ] {
+        let out = ascii(&pty, &args);
+        assert_one_error_line(&out, &[needle]);
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+    }
+    assert_eq!(
+        json(&ascii(&pty, &["config", "get", VEL, "--json"]))["value"],
+        12.5
+    );
+
+    // Not saved: a reboot brings back the saved value; after save it stays; erase resets.
+    assert_success(&ascii(&pty, &["reboot"]));
+    assert_eq!(
+        json(&ascii(&pty, &["config", "get", VEL, "--json"]))["value"],
+        10.0
+    );
+    assert_success(&ascii(&pty, &["config", "set", VEL, "7.5"]));
+    let save = ascii(&pty, &["config", "save"]);
+    assert!(
+        text(&save).contains("configuration saved"),
+        "{}",
+        text(&save)
+    );
+    assert_eq!(
+        json(&ascii(&pty, &["config", "get", VEL, "--json"]))["value"],
+        7.5
+    );
+
+    // Backup, change, restore: the value comes back, verified by reading it.
+    let file = scratch("cli_odrive_backup.json");
+    let b = ascii(
+        &pty,
+        &["config", "backup", file.to_str().unwrap(), "--json"],
+    );
+    assert_success(&b);
+    assert_eq!(json(&b)["serial_number"], "3A5F00000000");
+    assert_success(&ascii(&pty, &["config", "set", VEL, "3"]));
+    let r = ascii(&pty, &["config", "restore", file.to_str().unwrap()]);
+    assert_success(&r);
+    assert!(text(&r).contains("values restored"), "{}", text(&r));
+    assert!(text(&r).contains("not saved"), "{}", text(&r));
+    assert_eq!(
+        json(&ascii(&pty, &["config", "get", VEL, "--json"]))["value"],
+        7.5
+    );
+
+    // A backup of another device, and files that are no backup: refused, nothing written.
+    assert_success(&ascii(&pty, &["config", "set", VEL, "3"]));
+    let backup = std::fs::read_to_string(&file).unwrap();
+    let other = scratch("cli_odrive_other.json");
+    std::fs::write(&other, backup.replace("3A5F00000000", "3A5F0000BEEF")).unwrap();
+    let notjson = scratch("cli_odrive_notjson.json");
+    std::fs::write(&notjson, "{ \"values\": ").unwrap();
+    for (f, needle) in [
+        (
+            &other,
+            "serial number 3A5F0000BEEF, this device is 3A5F00000000",
+        ),
+        (&notjson, "not valid JSON"),
+    ] {
+        let out = ascii(&pty, &["config", "restore", f.to_str().unwrap(), "--save"]);
+        assert_one_error_line(&out, &[needle]);
+        assert_eq!(out.status.code(), Some(2));
+    }
+    assert_eq!(
+        json(&ascii(&pty, &["config", "get", VEL, "--json"]))["value"],
+        3.0
+    );
+
+    // Erase: defaults after the reboot.
+    assert_success(&ascii(&pty, &["config", "erase"]));
+    assert_eq!(
+        json(&ascii(&pty, &["config", "get", VEL, "--json"]))["value"],
+        10.0
+    );
+}
+
+#[test]
+fn a_restore_cut_midway_reports_exactly_what_it_wrote() {
+    let (_sim, pty) = sim_odrive_serial(&["--dialect", "0.5", "--silent-after-writes", "3"]);
+    let file = scratch("cli_odrive_cut.json");
+    let b = ascii(&pty, &["config", "backup", file.to_str().unwrap()]);
+    assert_success(&b);
+    let r = ascii(
+        &pty,
+        &["config", "restore", file.to_str().unwrap(), "--save"],
+    );
+    let line = assert_one_error_line(
+        &r,
+        &["restore interrupted at ", "written and verified (2): "],
+    );
+    assert_eq!(r.status.code(), Some(3), "{line}");
+    // Backup values are in path order: the third one was sent but never read back.
+    let doc: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap();
+    let paths: Vec<&String> = doc["values"].as_object().unwrap().keys().collect();
+    assert!(
+        line.contains(&format!(
+            "written and verified (2): {}, {};",
+            paths[0], paths[1]
+        )),
+        "{line}"
+    );
+    assert!(
+        line.contains(&format!("written but not verified: {};", paths[2])),
+        "{line}"
+    );
+    assert!(
+        line.contains(&format!("not written ({}): {}", paths.len() - 3, paths[3])),
+        "{line}"
+    );
+}
+
+#[test]
+fn can_endpoint_access_errors_and_status_on_a_shared_bus() {
+    let (_serve, url, _err) = bus_serve();
+    let table = scratch("cli_odrive_endpoints.json");
+    let _sim = sim_odrive(
+        &url,
+        &[
+            "--dialect",
+            "0.6",
+            "--nodes",
+            "0",
+            "--calibrated",
+            "--endpoints-out",
+            table.to_str().unwrap(),
+        ],
+    );
+    let can = |args: &[&str]| {
+        let mut all = vec!["odrive"];
+        all.extend_from_slice(args);
+        all.extend_from_slice(&[
+            "--iface",
+            &url,
+            "--node",
+            "0",
+            "--endpoints",
+            table.to_str().unwrap(),
+        ]);
+        drivebus_run(&all)
+    };
+    let errors = can(&["errors", "--json"]);
+    assert_success(&errors);
+    let doc = json(&errors);
+    assert_eq!(doc["dialect"], "0.6");
+    let words: Vec<_> = doc["words"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|w| w["word"].clone())
+        .collect();
+    assert_eq!(
+        words,
+        ["active_errors", "disarm_reason", "procedure_result"]
+    );
+    let status = can(&["status", "--json"]);
+    assert_success(&status);
+    assert_eq!(json(&status)["state"], "IDLE");
+
+    let set = can(&["config", "set", VEL, "-4.25"]);
+    assert_success(&set);
+    assert!(text(&set).contains("set to -4.25"), "{}", text(&set));
+    assert_eq!(
+        json(&can(&["config", "get", VEL, "--json"]))["value"],
+        -4.25
+    );
+    let out = can(&["config", "get", "axis0.not.in.table"]);
+    assert_one_error_line(&out, &["not in the endpoint table"]);
+
+    let file = scratch("cli_odrive_can_backup.json");
+    assert_success(&can(&["config", "backup", file.to_str().unwrap()]));
+    assert_success(&can(&["config", "set", VEL, "1"]));
+    let r = can(&["config", "restore", file.to_str().unwrap(), "--json"]);
+    assert_success(&r);
+    assert_eq!(json(&r)["mismatches"], serde_json::json!([]));
+    assert_eq!(
+        json(&can(&["config", "get", VEL, "--json"]))["value"],
+        -4.25
+    );
+
+    // A table of another firmware version is refused before anything is sent.
+    let other = scratch("cli_odrive_endpoints_0610.json");
+    let t = std::fs::read_to_string(&table).unwrap();
+    std::fs::write(
+        &other,
+        t.replace("\"fw_version\": \"0.6.11\"", "\"fw_version\": \"0.6.10\""),
+    )
+    .unwrap();
+    let out = drivebus_run(&[
+        "odrive",
+        "config",
+        "set",
+        VEL,
+        "2",
+        "--iface",
+        &url,
+        "--node",
+        "0",
+        "--endpoints",
+        other.to_str().unwrap(),
+    ]);
+    assert_one_error_line(&out, &["is for firmware 0.6.10, the device reports 0.6.11"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert_eq!(
+        json(&can(&["config", "get", VEL, "--json"]))["value"],
+        -4.25
+    );
+
+    // A node that does not answer: exit 3, for status as for errors.
+    for cmd in ["status", "errors"] {
+        let out = drivebus_run(&[
+            "odrive",
+            cmd,
+            "--iface",
+            &url,
+            "--node",
+            "9",
+            "--timeout-ms",
+            "300",
+        ]);
+        assert_one_error_line(&out, &["node 9"]);
+        assert_eq!(out.status.code(), Some(3), "{cmd}");
+    }
+}
