@@ -8,13 +8,12 @@
 
 mod cli_support;
 
-use std::io::Read;
 use std::process::{Command, Output, Stdio};
 use std::sync::mpsc;
 
 use cli_support::{
-    Killed, assert_one_error_line, assert_success, bus_serve, drivebus, drivebus_run, lines_of,
-    next_line, scratch, sim_odrive,
+    Killed, WAIT, assert_one_error_line, assert_success, bus_serve, drivebus, drivebus_run,
+    lines_of, next_line, scratch, sim_odrive,
 };
 
 /// `drivebus dump --json --count N ARGS` on `url`, once it listens; its stdout lines.
