@@ -25,6 +25,9 @@
 //!   stream (serial port, pty), timeouts on every reply; [`WheelDrive`] is the one trait the
 //!   runtime drives a wheel through on either protocol.
 //! * [`replay`]: run the driver against a recorded candump log, checking its frames byte for byte.
+//! * [`errors`]: every error word of an axis by name, over CAN ([`read_errors_can`]) or ASCII
+//!   ([`AsciiOdrive::read_errors`]); [`config`]: the configuration by property path, over ASCII or
+//!   0.6 CAN endpoint access, with checked set, backup and a verified restore.
 //!
 //! ```text
 //! let mut od = OdriveBus::new(socket, Dialect::V06, clock);
