@@ -425,9 +425,9 @@ mod tests {
 
     #[test]
     fn read_back_floats_compare_at_the_printed_resolution() {
-        let r = ascii_float_resolution(-1234.56789, true);
-        assert!(ConfigValue::Float(-1234.56789).same_as(ConfigValue::Float(-1234.567), r));
-        assert!(!ConfigValue::Float(-1234.56789).same_as(ConfigValue::Float(-1234.5), r));
+        let r = ascii_float_resolution(-1_234.567_9, true);
+        assert!(ConfigValue::Float(-1_234.567_9).same_as(ConfigValue::Float(-1234.567), r));
+        assert!(!ConfigValue::Float(-1_234.567_9).same_as(ConfigValue::Float(-1234.5), r));
         let r6 = ascii_float_resolution(2.5, false);
         assert!(ConfigValue::Float(2.123_456_7).same_as(ConfigValue::Float(2.123_457), r6));
         assert!(!ConfigValue::Int(3).same_as(ConfigValue::Int(4), 1.0));
