@@ -221,3 +221,155 @@ pub async fn restore(
     }
     Ok(report)
 }
+
+#[cfg(test)]
+mod tests {
+    use std::collections::BTreeMap;
+
+    use drivebus_protocol::odrive::can::Dialect;
+
+    use super::*;
+
+    /// An in-memory device: `clamp` caps what it stores for one path (a value the device
+    /// changes), `saved` counts saves.
+    struct Fake {
+        values: BTreeMap<String, (ValueType, ConfigValue)>,
+        clamp: Option<(&'static str, f32)>,
+        saved: u32,
+        serial: u64,
+    }
+
+    impl ConfigAccess for Fake {
+        fn dialect(&self) -> Dialect {
+            Dialect::V06
+        }
+        fn transport(&self) -> &'static str {
+            "fake"
+        }
+        async fn type_of(&mut self, path: &str) -> Result<ValueType, ConfigError> {
+            self.values
+                .get(path)
+                .map(|(t, _)| *t)
+                .ok_or_else(|| ConfigError::NoSuchPath {
+                    path: path.into(),
+                    why: "fake".into(),
+                })
+        }
+        async fn get(&mut self, path: &str, _ty: ValueType) -> Result<ConfigValue, ConfigError> {
+            let ty = self.type_of(path).await?;
+            Ok(self
+                .values
+                .get(path)
+                .map_or(ConfigValue::Bool(false), |(_, v)| *v))
+            .and_then(|v| {
+                ty.check(v).map_err(|source| ConfigError::BadValue {
+                    path: path.into(),
+                    source,
+                })
+            })
+        }
+        async fn set(
+            &mut self,
+            path: &str,
+            ty: ValueType,
+            v: ConfigValue,
+        ) -> Result<(), ConfigError> {
+            let v = match (self.clamp, v) {
+                (Some((p, max)), ConfigValue::Float(f)) if p == path => {
+                    ConfigValue::Float(f.min(max))
+                }
+                _ => v,
+            };
+            self.values.insert(path.into(), (ty, v));
+            Ok(())
+        }
+        async fn save(&mut self) -> Result<(), ConfigError> {
+            self.saved += 1;
+            Ok(())
+        }
+        async fn erase(&mut self) -> Result<(), ConfigError> {
+            Ok(())
+        }
+        async fn serial_number(&mut self) -> Result<u64, ConfigError> {
+            Ok(self.serial)
+        }
+        async fn fw_version(&mut self) -> Result<Option<String>, ConfigError> {
+            Ok(None)
+        }
+        fn float_tolerance(&self, _written: f32) -> f32 {
+            0.0
+        }
+        fn backup_paths(&self) -> Vec<(String, ValueType)> {
+            self.values
+                .iter()
+                .map(|(p, (t, _))| (p.clone(), *t))
+                .chain([("not.there".to_owned(), ValueType::U8)])
+                .collect()
+        }
+    }
+
+    fn fake() -> Fake {
+        let mut values = BTreeMap::new();
+        values.insert(
+            "a.config.lim".into(),
+            (ValueType::Float, ConfigValue::Float(5.0)),
+        );
+        values.insert("a.config.id".into(), (ValueType::U8, ConfigValue::Int(3)));
+        Fake {
+            values,
+            clamp: None,
+            saved: 0,
+            serial: 0xAB,
+        }
+    }
+
+    #[tokio::test]
+    async fn a_value_that_reads_back_otherwise_is_a_mismatch_and_nothing_is_saved() {
+        let mut dev = fake();
+        let b = backup(&mut dev).await.unwrap();
+        assert_eq!(b.skipped, ["not.there"]);
+        assert_eq!(b.backup.values.len(), 2);
+        let mut backup_file = b.backup.clone();
+        backup_file.values[1].1 = ConfigValue::Float(50.0);
+        dev.clamp = Some(("a.config.lim", 20.0));
+        let r = restore(&mut dev, "f", &backup_file, true).await.unwrap();
+        assert_eq!(r.written.len(), 2);
+        assert_eq!(
+            r.mismatches,
+            [Mismatch {
+                path: "a.config.lim".into(),
+                written: ConfigValue::Float(50.0),
+                read: ConfigValue::Float(20.0),
+            }]
+        );
+        assert!(!r.saved);
+        assert_eq!(dev.saved, 0);
+        // Without the clamp it is saved when asked.
+        dev.clamp = None;
+        let r = restore(&mut dev, "f", &backup_file, true).await.unwrap();
+        assert!(r.saved && r.mismatches.is_empty());
+        assert_eq!(dev.saved, 1);
+    }
+
+    #[tokio::test]
+    async fn bad_input_is_refused_before_the_first_write() {
+        let mut dev = fake();
+        let mut b = backup(&mut dev).await.unwrap().backup;
+        b.values.push(("a.config.id".into(), ConfigValue::Int(300)));
+        b.values
+            .insert(0, ("a.config.lim".into(), ConfigValue::Float(1.0)));
+        let e = restore(&mut dev, "f", &b, false).await.unwrap_err();
+        assert!(matches!(e, ConfigError::BadValue { .. }), "{e}");
+        assert_eq!(
+            dev.values.get("a.config.lim").map(|(_, v)| *v),
+            Some(ConfigValue::Float(5.0)),
+            "nothing written"
+        );
+        let mut other = backup(&mut dev).await.unwrap().backup;
+        other.serial_number = 0xCD;
+        let e = restore(&mut dev, "f", &other, false).await.unwrap_err();
+        assert!(e.to_string().contains("0000000000CD"), "{e}");
+        let e = set(&mut dev, "a.config.id", "-1").await.unwrap_err();
+        assert!(e.is_bad_input(), "{e}");
+    }
+}
