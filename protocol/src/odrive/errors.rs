@@ -125,7 +125,7 @@ impl Iterator for ReadingNames {
 
 impl ErrorReading {
     /// Whether the word reports an error: a flag set, or a procedure result other than
-    /// SUCCESS, BUSY and CANCELLED (a procedure the user stopped) [inf].
+    /// SUCCESS, BUSY and CANCELLED (a procedure the user stopped) (docs/odrive.md tag \[inf\]).
     pub fn is_error(&self) -> bool {
         match self.source.kind {
             WordKind::Flags(_) => self.raw != 0,

@@ -67,7 +67,7 @@ fn split_axis(path: &str) -> Option<(usize, &str)> {
 }
 
 /// The power-on default of a property of `cfg` (firmware defaults where the axis model has
-/// none [inf]).
+/// none \[inf\]).
 fn default_of(cfg: &MockConfig, path: &str, ty: ValueType) -> ConfigValue {
     use ConfigValue::{Bool, Float, Int};
     let axis = split_axis(path).and_then(|(i, rest)| Some((cfg.axes.get(i)?, rest)));

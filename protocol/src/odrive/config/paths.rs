@@ -56,7 +56,7 @@ const AXIS_05: &[(&str, ValueType)] = &[
 ];
 
 /// Board-level properties of 0.6.x (the `odrive` 0.6.11 package's API names, a fresh Pro
-/// configuration export [3p]).
+/// configuration export \[3p\]).
 const BOARD_06: &[(&str, ValueType)] = &[
     ("config.dc_bus_undervoltage_trip_level", Float),
     ("config.dc_bus_overvoltage_trip_level", Float),
