@@ -250,6 +250,16 @@ fn can_endpoint_access_errors_and_status_on_a_shared_bus() {
     let status = can(&["status", "--json"]);
     assert_success(&status);
     assert_eq!(json(&status)["state"], "IDLE");
+    // Commands that change something say so, in text and JSON.
+    let vel = can(&["vel", "1.5"]);
+    assert_success(&vel);
+    assert_eq!(
+        text(&vel).trim(),
+        "node 0: VELOCITY_CONTROL, input_vel 1.5 turns/s sent"
+    );
+    let torque = can(&["torque", "-0.25", "--json"]);
+    assert_eq!(json(&torque)["torque_nm"], -0.25);
+    assert_eq!(json(&torque)["schema"], 1);
 
     let set = can(&["config", "set", VEL, "-4.25"]);
     assert_success(&set);

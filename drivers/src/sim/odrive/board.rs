@@ -476,56 +476,45 @@ impl<B: CanBus> MockOdrive<B> {
     }
 
     fn on_sdo(&mut self, node: NodeId, opcode: SdoOpcode, endpoint_id: u16, value: SdoValue) {
-        // The property tree's endpoints first (docs/odrive.md §11), then the configured extras.
-        if let Some((path, ty)) = self.props.endpoint(endpoint_id) {
-            let path = path.to_owned();
-            match opcode {
-                SdoOpcode::Read => {
-                    let v = self
-                        .property(&path)
-                        .and_then(|(_, v)| ty.to_sdo(v).ok())
-                        .unwrap_or(SdoValue::EMPTY);
-                    self.transmit(
-                        node,
-                        &Message::TxSdo {
-                            endpoint_id,
-                            value: v,
-                        },
-                    );
-                }
-                SdoOpcode::Write => {
-                    let written = ty
-                        .from_sdo(&value)
-                        .is_ok_and(|v| self.set_property(&path, v));
-                    if written && self.cfg.sdo_write_confirms {
-                        self.transmit(node, &Message::TxSdo { endpoint_id, value });
-                    }
-                }
-            }
-            return;
-        }
-        let Some(pos) = self.sdo.iter().position(|(id, _)| *id == endpoint_id) else {
-            return;
+        // The property tree's endpoints first (docs/odrive.md §11), then the configured extras;
+        // an endpoint in neither is not answered.
+        let reply = match opcode {
+            SdoOpcode::Read => self.sdo_read_value(endpoint_id),
+            SdoOpcode::Write => (self.sdo_write_value(endpoint_id, value)
+                && self.cfg.sdo_write_confirms)
+                .then_some(value),
         };
-        match opcode {
-            SdoOpcode::Read => {
-                let v = self.sdo.get(pos).map_or(SdoValue::EMPTY, |(_, v)| *v);
-                self.transmit(
-                    node,
-                    &Message::TxSdo {
-                        endpoint_id,
-                        value: v,
-                    },
-                );
+        if let Some(value) = reply {
+            self.transmit(node, &Message::TxSdo { endpoint_id, value });
+        }
+    }
+
+    /// The bytes of endpoint `id`, if the board has it.
+    fn sdo_read_value(&self, id: u16) -> Option<SdoValue> {
+        match self.props.endpoint(id) {
+            Some((path, ty)) => Some(
+                self.property(path)
+                    .and_then(|(_, v)| ty.to_sdo(v).ok())
+                    .unwrap_or(SdoValue::EMPTY),
+            ),
+            None => self.sdo_value(id),
+        }
+    }
+
+    /// Write endpoint `id`; false when the board has no such endpoint or refuses the bytes.
+    fn sdo_write_value(&mut self, id: u16, value: SdoValue) -> bool {
+        if let Some((path, ty)) = self.props.endpoint(id) {
+            let path = path.to_owned();
+            return ty
+                .from_sdo(&value)
+                .is_ok_and(|v| self.set_property(&path, v));
+        }
+        match self.sdo.iter_mut().find(|(e, _)| *e == id) {
+            Some(slot) => {
+                slot.1 = value;
+                true
             }
-            SdoOpcode::Write => {
-                if let Some(slot) = self.sdo.get_mut(pos) {
-                    slot.1 = value;
-                }
-                if self.cfg.sdo_write_confirms {
-                    self.transmit(node, &Message::TxSdo { endpoint_id, value });
-                }
-            }
+            None => false,
         }
     }
 
