@@ -8,13 +8,12 @@
 
 mod cli_support;
 
-use std::io::Read;
 use std::process::{Command, Output, Stdio};
 use std::sync::mpsc;
 
 use cli_support::{
-    Killed, WAIT, assert_one_error_line, assert_success, bus_serve, drivebus, lines_of, next_line,
-    scratch, sim_odrive,
+    Killed, WAIT, assert_one_error_line, assert_success, bus_serve, drivebus, drivebus_run,
+    lines_of, next_line, scratch, sim_odrive,
 };
 
 /// `drivebus dump --json --count N ARGS` on `url`, once it listens; its stdout lines.
@@ -37,44 +36,6 @@ fn dump_listening(url: &str, count: u32, args: &[&str]) -> (Killed, mpsc::Receiv
         "{listening}"
     );
     (dump, out)
-}
-
-/// Run a command to its end within [`WAIT`] (killed and failed past it).
-fn run_within(cmd: &mut Command, what: &str) -> Output {
-    let mut child = cmd
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap_or_else(|e| panic!("{what}: cannot start: {e}"));
-    let reader = |mut s: Box<dyn Read + Send>| {
-        let (tx, rx) = mpsc::channel();
-        std::thread::spawn(move || {
-            let mut buf = Vec::new();
-            let _ = s.read_to_end(&mut buf);
-            let _ = tx.send(buf);
-        });
-        rx
-    };
-    let out = reader(Box::new(child.stdout.take().expect("stdout")));
-    let err = reader(Box::new(child.stderr.take().expect("stderr")));
-    // Both pipes close when the process ends.
-    let stdout = out.recv_timeout(WAIT);
-    let stderr = err.recv_timeout(WAIT);
-    let (Ok(stdout), Ok(stderr)) = (stdout, stderr) else {
-        let _ = child.kill();
-        let _ = child.wait();
-        panic!("{what}: did not end within {} s", WAIT.as_secs());
-    };
-    let status = child.wait().expect("wait");
-    Output {
-        status,
-        stdout,
-        stderr,
-    }
-}
-
-fn drivebus_run(args: &[&str]) -> Output {
-    run_within(drivebus().args(args), &format!("drivebus {args:?}"))
 }
 
 fn stdout(out: &Output) -> String {

@@ -25,6 +25,9 @@
 //!   stream (serial port, pty), timeouts on every reply; [`WheelDrive`] is the one trait the
 //!   runtime drives a wheel through on either protocol.
 //! * [`replay`]: run the driver against a recorded candump log, checking its frames byte for byte.
+//! * [`errors`]: every error word of an axis by name, over CAN ([`read_errors_can`]) or ASCII
+//!   ([`AsciiOdrive::read_errors`]); [`config`]: the configuration by property path, over ASCII or
+//!   0.6 CAN endpoint access, with checked set, backup and a verified restore.
 //!
 //! ```text
 //! let mut od = OdriveBus::new(socket, Dialect::V06, clock);
@@ -47,8 +50,10 @@
 pub mod ascii;
 pub mod axis;
 pub mod clock;
+pub mod config;
 pub mod dispatcher;
 pub mod error;
+pub mod errors;
 pub mod event;
 pub mod mirror;
 pub mod node_set;
@@ -61,6 +66,7 @@ pub use axis::Axis;
 pub use clock::{Clock, ManualClock, MonotonicClock};
 pub use dispatcher::{AxisConfig, DiscoveredNode, OdriveBus, RxCounters, StateRequest};
 pub use error::OdriveError;
+pub use errors::{ErrorReport, read_errors_can};
 pub use event::{EVENT_QUEUE_LEN, EventKind, OdriveEvent};
 pub use mirror::{
     AxisErrorWord, AxisMirror, BusVoltageCurrent, EncoderCount, EncoderEstimates, ErrorStatus,

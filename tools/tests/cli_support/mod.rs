@@ -202,3 +202,57 @@ pub fn sim_odrive(url: &str, args: &[&str]) -> Killed {
     assert!(line.starts_with("serving "), "{line}");
     sim
 }
+
+/// Run a command to its end within [`WAIT`] (killed and failed past it).
+pub fn run_within(cmd: &mut Command, what: &str) -> Output {
+    let mut child = cmd
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap_or_else(|e| panic!("{what}: cannot start: {e}"));
+    let reader = |mut s: Box<dyn Read + Send>| {
+        let (tx, rx) = mpsc::channel();
+        std::thread::spawn(move || {
+            let mut buf = Vec::new();
+            let _ = s.read_to_end(&mut buf);
+            let _ = tx.send(buf);
+        });
+        rx
+    };
+    let out = reader(Box::new(child.stdout.take().expect("stdout")));
+    let err = reader(Box::new(child.stderr.take().expect("stderr")));
+    // Both pipes close when the process ends.
+    let stdout = out.recv_timeout(WAIT);
+    let stderr = err.recv_timeout(WAIT);
+    let (Ok(stdout), Ok(stderr)) = (stdout, stderr) else {
+        let _ = child.kill();
+        let _ = child.wait();
+        panic!("{what}: did not end within {} s", WAIT.as_secs());
+    };
+    let status = child.wait().expect("wait");
+    Output {
+        status,
+        stdout,
+        stderr,
+    }
+}
+
+pub fn drivebus_run(args: &[&str]) -> Output {
+    run_within(drivebus().args(args), &format!("drivebus {args:?}"))
+}
+
+/// `drivebus sim odrive --serial ARGS` running (killed when dropped), and its pty path.
+pub fn sim_odrive_serial(args: &[&str]) -> (Killed, String) {
+    let child = drivebus()
+        .args(["sim", "odrive", "--serial"])
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("start drivebus sim odrive --serial");
+    let mut sim = Killed(child);
+    let stdout = lines_of(sim.0.stdout.take().expect("stdout"));
+    let path = next_line(&stdout, "sim odrive pty path");
+    assert!(path.starts_with("/dev/"), "{path}");
+    (sim, path)
+}
