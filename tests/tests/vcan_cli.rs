@@ -77,7 +77,7 @@ fn replay_onto_vcan0_is_recorded_frame_for_frame_by_dump() {
         "replay",
         log.to_str().expect("utf-8 path"),
         "--iface",
-        "vcan10=vcan0",
+        "vcan0=vcan10",
         "--speed",
         "2",
     ]);

@@ -45,7 +45,7 @@ enum Command {
     /// One ODrive axis over CAN: status, state, clear-errors, vel, torque, reboot.
     Odrive(cmd::odrive::OdriveArgs),
     /// List the ODrive nodes on a CAN bus (heartbeats; 0.6 Address query).
-    Scan(cmd::odrive::ScanArgs),
+    Scan(cmd::scan::ScanArgs),
     /// Load of a CAN bus from the frames seen (worst-case bit stuffing), per second and in total.
     BusLoad(cmd::bus_load::BusLoadArgs),
     /// Send a candump -L log onto a CAN bus with its original timing.
@@ -56,6 +56,13 @@ enum Command {
         after_help = "Example:\n  drivebus bus serve --listen 127.0.0.1:29536 --channel vcan0"
     )]
     Bus(cmd::bus::BusCommand),
+}
+
+/// Whether log lines may carry ANSI colour: only onto a terminal, and never when `NO_COLOR` is
+/// set to anything but the empty string (no-color.org).
+fn colour_on_stderr() -> bool {
+    use std::io::IsTerminal as _;
+    std::io::stderr().is_terminal() && std::env::var_os("NO_COLOR").is_none_or(|v| v.is_empty())
 }
 
 fn main() {
@@ -73,6 +80,7 @@ fn main() {
     };
     tracing_subscriber::fmt()
         .with_env_filter(filter)
+        .with_ansi(colour_on_stderr())
         .with_writer(QuietStderr)
         .log_internal_errors(false)
         .init();
@@ -85,7 +93,7 @@ fn main() {
         Command::Mrj4(args) => cmd::mrj4::run(args),
         Command::Teleop(args) => cmd::teleop::run(args),
         Command::Odrive(args) => cmd::odrive::run(args),
-        Command::Scan(args) => cmd::odrive::run_scan(args),
+        Command::Scan(args) => cmd::scan::run(args),
         Command::BusLoad(args) => cmd::bus_load::run(args),
         Command::Replay(args) => cmd::replay::run(args),
         Command::Bus(cmd) => cmd::bus::run(cmd),

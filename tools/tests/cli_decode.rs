@@ -82,7 +82,7 @@ fn decode_of_a_log_many_chunks_long_keeps_every_line_in_order() {
 fn decode_json_names_nan_and_infinities() {
     use std::io::Write as _;
     let mut child = cli_support::drivebus()
-        .args(["decode", "-", "--json"])
+        .args(["decode", "-", "--json", "--dialect", "0.6"])
         .stdin(std::process::Stdio::piped())
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())

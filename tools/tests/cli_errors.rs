@@ -54,8 +54,8 @@ fn bad_arguments_are_usage_errors() {
     let out = run(&["replay", log, "--iface", "can9", "--speed", "0"]);
     assert_one_error_line(&out, &["--speed 0"]);
     assert_eq!(out.status.code(), Some(2));
-    let out = run(&["replay", log, "--iface", "vcan0=can9"]);
-    assert_one_error_line(&out, &["vcan10", "--iface vcan10=IF"]);
+    let out = run(&["replay", log, "--iface", "can9=vcan0"]);
+    assert_one_error_line(&out, &["vcan10", "--iface IF=vcan10"]);
     assert_eq!(out.status.code(), Some(2));
     let out = run(&["bus-load", "--iface", "can9", "--seconds", "0"]);
     assert_one_error_line(&out, &["--seconds 0"]);

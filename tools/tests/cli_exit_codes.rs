@@ -198,7 +198,14 @@ fn a_closed_stdout_ends_the_output_quietly_with_0() {
     let runs: Vec<(&str, Output)> = vec![
         (
             "decode",
-            output(drivebus().arg("decode").arg(&log).stdout(closed_pipe())),
+            // A given dialect: `auto` would say on stderr what it decided.
+            output(
+                drivebus()
+                    .arg("decode")
+                    .arg(&log)
+                    .args(["--dialect", "0.6"])
+                    .stdout(closed_pipe()),
+            ),
         ),
         (
             "decode --json",
@@ -206,7 +213,7 @@ fn a_closed_stdout_ends_the_output_quietly_with_0() {
                 drivebus()
                     .arg("decode")
                     .arg(&log)
-                    .arg("--json")
+                    .args(["--json", "--dialect", "0.6"])
                     .stdout(closed_pipe()),
             ),
         ),
@@ -261,6 +268,7 @@ fn a_closed_stderr_keeps_the_exit_code_without_a_panic() {
                 drivebus()
                     .arg("decode")
                     .arg(&malformed)
+                    .args(["--dialect", "0.6"])
                     .stderr(closed_pipe()),
             ),
             1,
@@ -299,6 +307,7 @@ fn a_closed_stderr_keeps_the_exit_code_without_a_panic() {
                 drivebus()
                     .arg("decode")
                     .arg(&malformed)
+                    .args(["--dialect", "0.6"])
                     .stdout(closed_pipe())
                     .stderr(closed_pipe()),
             ),
@@ -319,12 +328,13 @@ fn a_closed_stderr_keeps_the_exit_code_without_a_panic() {
 
 #[test]
 fn a_closed_stderr_does_not_break_tracing_events() {
-    // The mock MR-J4 line is a pseudo-terminal: opening it logs a warning (the pty drops the
-    // parity bit), so the tracing subscriber writes to the closed stderr.
+    // The mock MR-J4 line is a pseudo-terminal: opening it logs a debug event (the pty drops the
+    // parity bit), so with --log-level debug the tracing subscriber writes to the closed stderr.
     let (_sim, path) = sim_mrj4(&["--stations", "0"]);
     let seen = output(
         drivebus()
             .args(["mrj4", "--port", &path, "--station", "0", "alarms"])
+            .args(["--log-level", "debug"])
             .stderr(Stdio::piped()),
     );
     assert_code(&seen, 0, "mrj4 alarms with stderr open");
@@ -336,6 +346,7 @@ fn a_closed_stderr_does_not_break_tracing_events() {
     let out = output(
         drivebus()
             .args(["mrj4", "--port", &path, "--station", "0", "alarms"])
+            .args(["--log-level", "debug"])
             .stderr(closed_pipe()),
     );
     assert_eq!(out.status.code(), Some(0), "a panic would be 101");

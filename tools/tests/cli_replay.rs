@@ -13,9 +13,9 @@ fn dry_run_checks_and_times_a_two_interface_log_without_sending() {
         "replay",
         log,
         "--iface",
-        "vcan0=can0",
+        "can0=vcan0",
         "--iface",
-        "vcan10=can1",
+        "can1=vcan10",
         "--speed",
         "1000",
         "--dry-run",
@@ -79,10 +79,10 @@ fn an_unmapped_interface_is_refused_by_the_dry_run_too() {
         "replay",
         log.to_str().expect("utf-8 path"),
         "--iface",
-        "vcan0=can0",
+        "can0=vcan0",
         "--dry-run",
     ]);
-    assert_one_error_line(&out, &["vcan10", "--iface vcan10=IF"]);
+    assert_one_error_line(&out, &["vcan10", "--iface IF=vcan10"]);
     assert_eq!(out.status.code(), Some(2));
     assert!(out.stdout.is_empty(), "nothing is timed before the check");
 }

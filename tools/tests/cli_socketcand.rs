@@ -275,7 +275,7 @@ fn the_simulated_machine_runs_on_the_bus_served_by_bus_serve_and_another_process
 #[test]
 fn a_log_replayed_through_bus_serve_reaches_a_dump_in_another_process() {
     let (_serve, url, serve_err) = bus_serve();
-    let (_dump, dump_out) = dump_listening(&url, 3, &[]);
+    let (_dump, dump_out) = dump_listening(&url, 3, &["--dialect", "0.6"]);
     serve_says(&serve_err, "joined vcan0");
 
     let log = scratch("socketcand_replay.log");
@@ -404,7 +404,7 @@ fn python_can_joins_the_bus_served_by_bus_serve() {
         .to_owned();
 
     // A drivebus dump listens first: python-can's first frame must reach it.
-    let (_dump, dump_out) = dump_listening(&url, 1, &[]);
+    let (_dump, dump_out) = dump_listening(&url, 1, &["--dialect", "0.6"]);
 
     let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("tests/socketcand/python_can_client.py");

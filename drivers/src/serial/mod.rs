@@ -106,7 +106,8 @@ pub fn read_framing(port: &SerialStream) -> Result<LineFraming, tokio_serial::Er
 
 /// Compare the requested framing with the read-back one. Returns whether parity is on the wire.
 ///
-/// Any difference is an error, except a parity that a pseudo-terminal dropped (logged as a warning).
+/// Any difference is an error, except a parity that a pseudo-terminal dropped (expected of a pty,
+/// so logged at debug level: `--log-level debug` shows it).
 pub fn check_readback(
     path: &Path,
     wanted: &LineFraming,
@@ -121,7 +122,7 @@ pub fn check_readback(
         return Ok(true);
     }
     if same_but_parity && is_pseudo_terminal && got.parity == Parity::None {
-        tracing::warn!(
+        tracing::debug!(
             path = %path.display(),
             wanted = %wanted,
             got = %got,

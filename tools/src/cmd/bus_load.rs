@@ -17,6 +17,9 @@
 //! a socket (vcan has none), so it is given with `--bitrate` (default 1 Mbit/s, the forklift's
 //! bus). Windows are binned by the time a frame is read from the socket, from the start of the
 //! measurement.
+//!
+//! `--iface can0,123:7FF,...` counts only the frames candump's filters pass (`cmd::filter`);
+//! `--json` prints one document at the end instead of the lines (docs/json/bus-load.md).
 
 use std::time::Duration;
 
@@ -34,10 +37,13 @@ use crate::error::ToolError;
 
 /// Arguments of `drivebus bus-load`.
 #[derive(Debug, Args)]
-#[command(after_help = "Example:\n  drivebus bus-load --iface can0 --seconds 10 --bitrate 1000000")]
+#[command(
+    after_help = "Example:\n  drivebus bus-load --iface can0 --seconds 10 --bitrate 1000000\n  drivebus bus-load --iface can0,000~7E0 --json   (all but node 0)"
+)]
 pub struct BusLoadArgs {
-    /// CAN bus to listen on: can0, vcan0 or socketcand://HOST:PORT/CHANNEL.
-    #[arg(long)]
+    /// CAN bus to listen on (can0, vcan0 or socketcand://HOST:PORT/CHANNEL), then candump
+    /// filters: `can0,123:7FF,400~700`.
+    #[arg(long, value_name = "IF[,FILTER]...")]
     pub iface: String,
     /// How many one-second windows to measure.
     #[arg(long, default_value_t = 10)]
@@ -45,6 +51,48 @@ pub struct BusLoadArgs {
     /// Nominal bit rate of the bus, bit/s (a socket cannot tell it).
     #[arg(long = "bitrate", default_value_t = 1_000_000)]
     pub bitrate_bps: u32,
+    /// One JSON document at the end (docs/json/bus-load.md).
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// The `schema` version of the `--json` document (docs/json/bus-load.md).
+pub const SCHEMA: u32 = 1;
+
+/// The `--json` document of a measurement.
+pub fn json_document(iface: &str, tally: &LoadTally, bitrate_bps: u32) -> serde_json::Value {
+    let t = tally.total();
+    let secs = tally.windows().len();
+    let windows: Vec<serde_json::Value> = tally
+        .windows()
+        .iter()
+        .enumerate()
+        .map(|(i, w)| {
+            serde_json::json!({
+                "second": i + 1,
+                "frames": w.frames,
+                "bits": w.bits,
+                "load_pct": w.load_pct(bitrate_bps, 1.0),
+                "error_frames": w.error_frames,
+            })
+        })
+        .collect();
+    serde_json::json!({
+        "schema": SCHEMA,
+        "iface": iface,
+        "bitrate_bps": bitrate_bps,
+        "seconds": secs,
+        "frame_bits": "worst case: 55 + 10 n (standard id), 80 + 10 n (extended id), n data bytes",
+        "windows": windows,
+        "total": {
+            "frames": t.frames,
+            "bits": t.bits,
+            "frames_per_s": if secs > 0 { t.frames as f64 / secs as f64 } else { 0.0 },
+            "average_load_pct": t.load_pct(bitrate_bps, secs as f64),
+            "peak_load_pct": tally.peak_pct(bitrate_bps),
+            "error_frames": t.error_frames,
+        },
+    })
 }
 
 /// Worst-case bits on the wire of one classic frame (module doc: 55 + 10 n or 80 + 10 n).
@@ -193,13 +241,16 @@ pub fn run(args: BusLoadArgs) -> Result<(), ToolError> {
             what: "starting the tokio runtime".into(),
             source,
         })?;
-    let mut bus = iface::open(&args.iface)?;
+    let (bus_text, filter) = iface::parse_filtered(&args.iface)?;
+    let mut bus = iface::open(bus_text)?;
     let mut out = Stdout::stdout();
-    out.line(format_args!(
-        "drivebus bus-load: {} at {} bit/s for {} s; worst-case stuffed frame length 55 + 10 n bit (standard id), 80 + 10 n bit (extended id), n data bytes (can-utils canframelen.h CFL_WORSTCASE)",
-        args.iface, args.bitrate_bps, args.seconds
-    ))?;
-    out.flush()?;
+    if !args.json {
+        out.line(format_args!(
+            "drivebus bus-load: {} at {} bit/s for {} s; worst-case stuffed frame length 55 + 10 n bit (standard id), 80 + 10 n bit (extended id), n data bytes (can-utils canframelen.h CFL_WORSTCASE)",
+            args.iface, args.bitrate_bps, args.seconds
+        ))?;
+        out.flush()?;
+    }
     let mut tally = LoadTally::new(args.seconds);
     rt.block_on(async {
         let start = tokio::time::Instant::now();
@@ -207,7 +258,12 @@ pub fn run(args: BusLoadArgs) -> Result<(), ToolError> {
             let end = start + Duration::from_secs(u64::from(second) + 1);
             while let Ok(item) = tokio::time::timeout_at(end, bus.recv()).await {
                 let item = item?;
-                tally.add(start.elapsed(), &item.event);
+                if filter.event(&item.event) {
+                    tally.add(start.elapsed(), &item.event);
+                }
+            }
+            if args.json {
+                continue;
             }
             if let Some(w) = tally.windows().get(second as usize) {
                 out.line(format_args!(
@@ -219,7 +275,12 @@ pub fn run(args: BusLoadArgs) -> Result<(), ToolError> {
         }
         Ok::<(), ToolError>(())
     })?;
-    out.line(format_args!("{}", total_line(&tally, args.bitrate_bps)))?;
+    if args.json {
+        let doc = json_document(bus_text, &tally, args.bitrate_bps);
+        out.line(format_args!("{doc}"))?;
+    } else {
+        out.line(format_args!("{}", total_line(&tally, args.bitrate_bps)))?;
+    }
     out.flush()
 }
 
@@ -310,5 +371,12 @@ mod tests {
             "   1 s    1000 frames/s     135000 bit  load  27.00 %  error frames 0"
         );
         assert_eq!(WindowCount::default().load_pct(0, 1.0), 0.0);
+        let doc = json_document("vcan0", &t, 500_000);
+        assert_eq!(doc["schema"], SCHEMA);
+        assert_eq!(doc["windows"][0]["frames"], 1000);
+        assert_eq!(doc["windows"][0]["load_pct"], 27.0);
+        assert_eq!(doc["total"]["average_load_pct"], 13.5);
+        assert_eq!(doc["total"]["peak_load_pct"], 27.0);
+        assert_eq!(doc["windows"].as_array().map(Vec::len), Some(2));
     }
 }

@@ -1,103 +1,147 @@
-//! `drivebus decode [FILE|-] [--dialect 0.5|0.6] [--json]`: a candump log decoded as ODrive CAN Simple.
+//! `drivebus decode [FILE|-] [--dialect auto|0.5|0.6] [--iface IF[,FILTER]...] [--json]`: a
+//! candump log decoded as ODrive CAN Simple.
 //!
 //! Reads a `candump -L` log (a file, or stdin for `-` or no argument) and prints every frame decoded:
 //! node, message and fields with units. A frame that is not CAN Simple (extended id, unused cmd id,
 //! wrong length, CAN FD, error frame) is printed raw with the reason. A malformed line is reported with
 //! its line number and the rest is still read; the command then exits with status 1.
 //!
-//! Text output, one line per record:
+//! The dialect is decided from the log unless given (`cmd::dialect`: what decided it goes to
+//! stderr; a log no frame of which tells is refused, asking for `--dialect`; a given dialect the
+//! log contradicts is a warning naming the frame). `--iface` selects records as candump's
+//! interface argument does (`cmd::filter`).
+//!
+//! Text output, one line per record: the record as its log line (the `candump -x` direction flag
+//! `R`/`T` kept), two spaces, what it decodes to:
 //!
 //! ```text
 //! (1797145043.383861) vcan0 069#0000C03F00000040  node 3 Get_Encoder_Estimates Pos_Estimate=1.5 rev Vel_Estimate=2 rev/s
+//! (1797145043.255404) vcan0 061#0000000008000100 T  node 3 Heartbeat Axis_Error=0x0[] ...
 //! (1797145044.419657) vcan0 1ABCDEF0#0102  raw: extended (29-bit) id 0x1ABCDEF0 is not a CAN Simple frame
 //! ```
 //!
-//! # JSON output (`--json`): one object per line, stable field names
-//!
-//! Every object has `kind`, one of `"message"`, `"raw"`, `"error_frame"`, `"malformed"`.
-//! All but `"malformed"` also have:
-//!
-//! | field         | type    | meaning                                                        |
-//! |---------------|---------|----------------------------------------------------------------|
-//! | `timestamp`   | string  | the log's timestamp text, e.g. `"1797145043.383861"`           |
-//! | `timestamp_s` | number  | the same in seconds (float)                                    |
-//! | `iface`       | string  | interface name                                                 |
-//! | `frame`       | string  | the frame in candump syntax, e.g. `"069#0000C03F00000040"`     |
-//! | `id`          | number  | arbitration id (11 or 29 bit; error class bits for error frames) |
-//! | `extended`    | bool    | 29-bit id                                                      |
-//! | `remote`      | bool    | remote (RTR) frame                                             |
-//! | `data`        | string  | payload as hex, `""` for none                                  |
-//! | `direction`   | string  | `"R"`/`"T"` when the log has it (`candump -x`), else absent    |
-//!
-//! `"message"` adds `dialect` (`"0.5"`/`"0.6"`), `node` (number), `message` (reference name, e.g.
-//! `"Set_Input_Vel"`), `request` (bool: an RTR / empty request for that message) and `fields`: an array
-//! of `{ "name", "value", "unit" }` in wire order, where `value` is a number, a bool, or for opaque bytes
-//! a hex string (a float that is not finite is the string `"NaN"`, `"inf"` or `"-inf"`, as JSON has
-//! no number for it); enumerations add `"label"` (the reference name of the value) and error words add
-//! `"flags"` (array of the names of the set bits). `"raw"` adds `reason` (why it is not CAN Simple).
-//! `"error_frame"` adds `events` (array of strings, e.g. `"bus off"`). `"malformed"` has `line`
-//! (1-based number), `error` and `text` (the line).
+//! JSON output (`--json`): one object per line, the fields in `docs/json/decode.md` (schema 1).
 
 use std::fmt::Write as _;
 use std::io::{BufRead, BufReader};
 use std::path::PathBuf;
 
 use clap::Args;
-use drivebus_drivers::can::candump::{Direction, LogFrame, LogReadError, LogReader, LogRecord};
-use drivebus_protocol::odrive::can::{Codec, Dialect, Field, FieldValue};
+use drivebus_drivers::can::candump::{
+    Direction, LogFrame, LogLineError, LogReadError, LogReader, LogRecord,
+};
+use drivebus_protocol::odrive::can::{Codec, Field, FieldValue};
 use embedded_can::Frame as _;
 use serde_json::{Map, Value, json};
 
+use crate::cmd::dialect::{DialectChoice, DialectGate};
+use crate::cmd::filter::{self, CanFilter};
 use crate::cmd::output::{Stdout, note};
 use crate::error::ToolError;
 
 /// Arguments of `drivebus decode`.
 #[derive(Debug, Args)]
 #[command(
-    after_help = "Example:\n  drivebus decode session.log --dialect 0.5\n  candump -L can0 | drivebus decode - --json"
+    after_help = "Example:\n  drivebus decode session.log\n  drivebus decode session.log --dialect 0.5 --iface can0,001~01F\n  candump -L can0 | drivebus decode - --json"
 )]
 pub struct DecodeArgs {
     /// candump -L log file; `-` or nothing reads stdin.
     pub file: Option<PathBuf>,
-    /// ODrive firmware dialect of the bus: 0.5 (v3.x) or 0.6 (Pro/S1/Micro).
-    #[arg(long, default_value = "0.6")]
-    pub dialect: String,
-    /// One JSON object per line (field names in the module documentation).
+    /// ODrive firmware dialect: auto (decided from the traffic, saying why), 0.5 (v3.x) or 0.6
+    /// (Pro/S1/Micro; checked against the traffic).
+    #[arg(long, default_value = "auto", value_name = "auto|0.5|0.6")]
+    pub dialect: DialectChoice,
+    /// Only these records, as candump takes them: `IF[,ID:MASK|ID~MASK|#ERRMASK|j]...`
+    /// (`any` or an empty IF: every interface of the log), e.g. `any,001~01F`.
+    #[arg(long, value_name = "IF[,FILTER]...")]
+    pub iface: Option<String>,
+    /// One JSON object per line (docs/json/decode.md).
     #[arg(long)]
     pub json: bool,
 }
 
-/// Parse the `--dialect` text.
-pub fn parse_dialect(text: &str) -> Result<Dialect, ToolError> {
-    text.parse::<Dialect>()
-        .map_err(|e| ToolError::Usage(format!("--dialect: {e}")))
+/// The records `--iface IF[,FILTER]...` selects from a log.
+struct Selection {
+    iface: Option<String>,
+    filter: CanFilter,
+}
+
+impl Selection {
+    fn parse(value: Option<&str>) -> Result<Self, ToolError> {
+        let Some(value) = value else {
+            return Ok(Selection {
+                iface: None,
+                filter: CanFilter::default(),
+            });
+        };
+        let (iface, filter) =
+            filter::split(value).map_err(|e| ToolError::Usage(format!("--iface: {e}")))?;
+        Ok(Selection {
+            iface: (!iface.is_empty() && iface != "any").then(|| iface.to_owned()),
+            filter,
+        })
+    }
+
+    fn selects(&self, record: &LogRecord) -> bool {
+        self.iface.as_ref().is_none_or(|i| *i == record.iface) && self.filter.record(record)
+    }
 }
 
 /// Run `drivebus decode`.
 pub fn run(args: DecodeArgs) -> Result<(), ToolError> {
-    let codec = Codec::new(parse_dialect(&args.dialect)?);
+    let selection = Selection::parse(args.iface.as_deref())?;
     let input: Box<dyn BufRead> = match &args.file {
-        None => Box::new(BufReader::new(std::io::stdin())),
-        Some(p) if p.as_os_str() == "-" => Box::new(BufReader::new(std::io::stdin())),
+        None => Box::new(BufReader::with_capacity(
+            READ_BUFFER_BYTES,
+            std::io::stdin(),
+        )),
+        Some(p) if p.as_os_str() == "-" => Box::new(BufReader::with_capacity(
+            READ_BUFFER_BYTES,
+            std::io::stdin(),
+        )),
         Some(p) => {
             let f = std::fs::File::open(p).map_err(|source| ToolError::Io {
                 what: format!("opening {}", p.display()),
                 source,
             })?;
-            Box::new(BufReader::new(f))
+            Box::new(BufReader::with_capacity(READ_BUFFER_BYTES, f))
         }
     };
     // Buffered: one write per 64 KiB of lines (a line-buffered stdout costs a syscall per line).
     let mut out = Stdout::stdout();
     let mut malformed = 0usize;
+    let mut line = String::with_capacity(256);
+    let as_json = args.json;
+    let mut ready = |codec: &Codec,
+                     item: Result<LogRecord, LogLineError>|
+     -> Result<(), ToolError> {
+        match item {
+            Ok(record) => {
+                line.clear();
+                render_into(&mut line, &record, codec, as_json);
+                out.line(format_args!("{line}"))
+            }
+            Err(e) => {
+                let obj = json!({"schema": SCHEMA, "kind": "malformed", "line": e.line, "error": e.error.to_string(), "text": e.text});
+                out.line(format_args!("{obj}"))
+            }
+        }
+    };
+    let mut gate = DialectGate::new("drivebus decode", args.dialect);
     for item in LogReader::new(input) {
         match item {
-            Ok(record) => out.line(format_args!("{}", render(&record, &codec, args.json)))?,
+            Ok(record) => {
+                if let LogFrame::Classic { frame, .. } = &record.frame {
+                    gate.observe(frame);
+                }
+                if selection.selects(&record) {
+                    gate.push(Ok(record), &mut ready)?;
+                }
+            }
             Err(LogReadError::Line(e)) => {
                 malformed += 1;
                 if args.json {
-                    let obj = json!({"kind": "malformed", "line": e.line, "error": e.error.to_string(), "text": e.text});
-                    out.line(format_args!("{obj}"))?;
+                    gate.push(Err(e), &mut ready)?;
                 } else {
                     note!("drivebus decode: {e}");
                 }
@@ -110,6 +154,8 @@ pub fn run(args: DecodeArgs) -> Result<(), ToolError> {
             }
         }
     }
+    gate.finish(&mut ready)?;
+    drop(ready);
     out.flush()?;
     if malformed > 0 {
         return Err(ToolError::Failed(format!(
@@ -119,34 +165,60 @@ pub fn run(args: DecodeArgs) -> Result<(), ToolError> {
     Ok(())
 }
 
+/// Read buffer of the log.
+const READ_BUFFER_BYTES: usize = 256 * 1024;
+
+/// The `schema` version of the decode and dump JSON objects (docs/json/decode.md).
+pub const SCHEMA: u32 = 1;
+
 fn hex(bytes: &[u8]) -> String {
-    bytes
-        .iter()
-        .fold(String::with_capacity(bytes.len() * 2), |mut s, b| {
-            let _ = write!(s, "{b:02X}");
-            s
-        })
+    let mut s = String::with_capacity(bytes.len() * 2);
+    push_hex(&mut s, bytes);
+    s
 }
 
-fn field_text(field: &Field) -> String {
-    let value = match field.value {
-        FieldValue::F32(v) => format!("{v}"),
-        FieldValue::U32(v) => v.to_string(),
-        FieldValue::U64(v) => v.to_string(),
-        FieldValue::I32(v) => v.to_string(),
-        FieldValue::Bool(b) => b.to_string(),
-        FieldValue::Enum { raw, name: Some(n) } => format!("{n}({raw})"),
-        FieldValue::Enum { raw, name: None } => raw.to_string(),
+/// Append ` name=value unit` of one field to a text line.
+fn push_field(line: &mut String, field: &Field) {
+    line.push(' ');
+    line.push_str(field.name);
+    line.push('=');
+    let _ = match field.value {
+        FieldValue::F32(v) => write!(line, "{v}"),
+        FieldValue::U32(v) => write!(line, "{v}"),
+        FieldValue::U64(v) => write!(line, "{v}"),
+        FieldValue::I32(v) => write!(line, "{v}"),
+        FieldValue::Bool(b) => write!(line, "{b}"),
+        FieldValue::Enum { raw, name: Some(n) } => write!(line, "{n}({raw})"),
+        FieldValue::Enum { raw, name: None } => write!(line, "{raw}"),
         FieldValue::Flags { raw, .. } => {
-            let names: Vec<&str> = field.value.flag_names().into_iter().flatten().collect();
-            format!("0x{raw:X}[{}]", names.join("|"))
+            let _ = write!(line, "0x{raw:X}[");
+            for (i, name) in field.value.flag_names().into_iter().flatten().enumerate() {
+                if i > 0 {
+                    line.push('|');
+                }
+                line.push_str(name);
+            }
+            line.push(']');
+            Ok(())
         }
-        FieldValue::Bytes { .. } => format!("0x{}", hex(field.value.as_bytes())),
+        FieldValue::Bytes { .. } => {
+            line.push_str("0x");
+            push_hex(line, field.value.as_bytes());
+            Ok(())
+        }
     };
-    if field.unit.is_empty() {
-        format!("{}={value}", field.name)
-    } else {
-        format!("{}={value} {}", field.name, field.unit)
+    if !field.unit.is_empty() {
+        line.push(' ');
+        line.push_str(field.unit);
+    }
+}
+
+/// Append bytes as upper-case hex.
+fn push_hex(s: &mut String, bytes: &[u8]) {
+    const DIGITS: &[u8; 16] = b"0123456789ABCDEF";
+    for b in bytes {
+        s.push(char::from(DIGITS[usize::from(b >> 4)]));
+        s.push(char::from(DIGITS[usize::from(b & 0xF)]));
     }
 }
 
@@ -229,45 +301,48 @@ fn classify(record: &LogRecord, codec: &Codec) -> Outcome {
     }
 }
 
-/// Render one record as a text line or a JSON object (see the module doc for the fields).
-pub fn render(record: &LogRecord, codec: &Codec, as_json: bool) -> String {
-    let outcome = classify(record, codec);
+/// Render one record as a text line or a JSON object (docs/json/decode.md), appended to `line`
+/// (the text form allocates nothing once `line` has grown).
+pub fn render_into(line: &mut String, record: &LogRecord, codec: &Codec, as_json: bool) {
     if as_json {
-        return render_json(record, codec, outcome).to_string();
+        let _ = write!(
+            line,
+            "{}",
+            render_json(record, codec, classify(record, codec))
+        );
+        return;
     }
-    let mut line = format!("{} {} {} ", record.timestamp, record.iface, record.frame);
-    match outcome {
-        Outcome::Message {
-            node,
-            name,
-            request,
-            fields,
-        } => {
-            let _ = write!(line, " node {node} {name}");
-            if request {
-                line.push_str(" (request)");
-            }
-            for f in &fields {
-                line.push(' ');
-                line.push_str(&field_text(f));
-            }
-        }
-        Outcome::Raw(reason) => {
-            let _ = write!(line, " raw: {reason}");
-        }
-        Outcome::Error(events) => {
-            let _ = write!(
-                line,
-                " error frame: {}",
-                if events.is_empty() {
-                    "no known class".to_owned()
-                } else {
-                    events.join(", ")
+    // The record as its log line, `candump -x` direction flag included, then what it is.
+    let _ = write!(line, "{record}  ");
+    match &record.frame {
+        LogFrame::Classic { frame, .. } => match codec.decode(frame) {
+            Ok(d) => {
+                let _ = write!(line, "node {} {}", d.node.get(), d.message.name());
+                if d.message.is_request() {
+                    line.push_str(" (request)");
                 }
-            );
+                d.message.for_each_field(&mut |f| push_field(line, &f));
+            }
+            Err(e) => {
+                let _ = write!(line, "raw: {e}");
+            }
+        },
+        LogFrame::Fd(_) => line.push_str("raw: CAN FD frame, CAN Simple uses classic frames"),
+        LogFrame::Error { frame, .. } => {
+            line.push_str("error frame: ");
+            let mut any = false;
+            for e in frame.events() {
+                if any {
+                    line.push_str(", ");
+                }
+                any = true;
+                let _ = write!(line, "{e}");
+            }
+            if !any {
+                line.push_str("no known class");
+            }
         }
     }
-    line
 }
 
 fn render_json(record: &LogRecord, codec: &Codec, outcome: Outcome) -> Value {
@@ -299,6 +374,7 @@ fn render_json(record: &LogRecord, codec: &Codec, outcome: Outcome) -> Value {
         Outcome::Raw(_) => "raw",
         Outcome::Error(_) => "error_frame",
     };
+    m.insert("schema".into(), json!(SCHEMA));
     m.insert("kind".into(), json!(kind));
     m.insert(
         "timestamp".into(),
@@ -351,10 +427,13 @@ fn render_json(record: &LogRecord, codec: &Codec, outcome: Outcome) -> Value {
 mod tests {
     use super::*;
     use drivebus_drivers::can::candump::parse_line;
+    use drivebus_protocol::odrive::can::Dialect;
 
     fn decode_line(line: &str, json: bool) -> String {
         let rec = parse_line(line).expect("valid line");
-        render(&rec, &Codec::new(Dialect::V06), json)
+        let mut out = String::new();
+        render_into(&mut out, &rec, &Codec::new(Dialect::V06), json);
+        out
     }
 
     #[test]

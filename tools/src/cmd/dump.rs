@@ -1,8 +1,13 @@
-//! `drivebus dump --iface vcan0 [--dialect 0.5|0.6] [--json] [--log FILE]`: live ODrive CAN Simple decode.
+//! `drivebus dump --iface vcan0[,FILTER]... [--dialect auto|0.5|0.6] [--json] [--log FILE]`: live
+//! ODrive CAN Simple decode.
 //!
 //! Opens a socket on the bus (SocketCAN, or socketcand with `socketcand://HOST:PORT/CHANNEL`; the
 //! log then names the channel as its interface) and prints every frame as `drivebus decode` does (same
-//! text and JSON formats); `--log FILE` also writes a `candump -L` log of what was received.
+//! text and JSON formats); `--log FILE` also writes a `candump -L` log of what was received (all
+//! of it: the log is not filtered and does not wait for the dialect). Filters follow the interface
+//! as candump takes them (`can0,123:7FF,400~700`, `cmd::filter`). With `--dialect auto` (the
+//! default) nothing is printed until a frame tells the dialect (`cmd::dialect`); a dump that
+//! ends first is refused, asking for `--dialect`.
 //! `--count N` stops after N frames and `--seconds S` after S seconds without traffic, for scripts.
 //! "listening on IFACE" goes to stderr once the socket is open. Output is written per batch (the
 //! frames already pending when one arrives, at most [`MAX_BATCH`]): prompt when the bus is quiet,
@@ -16,7 +21,8 @@ use drivebus_drivers::can::{BusEvent, CanBus, Received};
 use drivebus_protocol::odrive::can::Codec;
 
 use crate::cmd::args::positive_duration;
-use crate::cmd::decode::{parse_dialect, render};
+use crate::cmd::decode::render_into;
+use crate::cmd::dialect::{DialectChoice, DialectGate};
 use crate::cmd::iface;
 use crate::cmd::output::{Stdout, note};
 use crate::error::ToolError;
@@ -26,15 +32,18 @@ pub const MAX_BATCH: u64 = 256;
 
 /// Arguments of `drivebus dump`.
 #[derive(Debug, Args)]
-#[command(after_help = "Example:\n  drivebus dump --iface can0 --dialect 0.6 --log session.log")]
+#[command(
+    after_help = "Example:\n  drivebus dump --iface can0 --log session.log\n  drivebus dump --iface can0,001~01F --dialect 0.5   (all but heartbeats)"
+)]
 pub struct DumpArgs {
-    /// CAN bus to listen on: can0, vcan0 or socketcand://HOST:PORT/CHANNEL.
-    #[arg(long)]
+    /// CAN bus to listen on (can0, vcan0 or socketcand://HOST:PORT/CHANNEL), then candump
+    /// filters: `can0,123:7FF,400~700,#FFFFFFFF,j`.
+    #[arg(long, value_name = "IF[,FILTER]...")]
     pub iface: String,
-    /// ODrive firmware dialect of the bus: 0.5 (v3.x) or 0.6 (Pro/S1/Micro).
-    #[arg(long, default_value = "0.6")]
-    pub dialect: String,
-    /// One JSON object per line (fields as in `drivebus decode --json`).
+    /// ODrive firmware dialect: auto (decided from the traffic), 0.5 (v3.x) or 0.6 (Pro/S1/Micro).
+    #[arg(long, default_value = "auto", value_name = "auto|0.5|0.6")]
+    pub dialect: DialectChoice,
+    /// One JSON object per line (docs/json/dump.md: as `drivebus decode --json`).
     #[arg(long)]
     pub json: bool,
     /// Also write what is received to this candump -L log file.
@@ -69,12 +78,12 @@ fn record_of(item: Received, iface: &str) -> LogRecord {
 
 /// Run `drivebus dump`.
 pub fn run(args: DumpArgs) -> Result<(), ToolError> {
-    let codec = Codec::new(parse_dialect(&args.dialect)?);
     let idle = args
         .seconds
         .map(|s| positive_duration("--seconds", s))
         .transpose()?;
-    let mut bus = iface::open(&args.iface)?;
+    let (bus_text, filter) = iface::parse_filtered(&args.iface)?;
+    let mut bus = iface::open(bus_text)?;
     let log_iface = bus.interface().to_owned();
     let mut log = match &args.log_file {
         Some(p) => {
@@ -93,10 +102,18 @@ pub fn run(args: DumpArgs) -> Result<(), ToolError> {
             what: "starting the tokio runtime".to_owned(),
             source,
         })?;
-    note!("drivebus dump: listening on {}", args.iface);
+    note!("drivebus dump: listening on {bus_text}");
+    if args.dialect == DialectChoice::Auto {
+        note!(
+            "drivebus dump: waiting for a frame that tells the ODrive dialect (--dialect 0.5|0.6 skips this)"
+        );
+    }
     let mut out = Stdout::stdout();
+    let mut line = String::with_capacity(256);
+    let as_json = args.json;
+    let mut gate = DialectGate::new("drivebus dump", args.dialect);
     let mut seen = 0u64;
-    let mut batch = Vec::new();
+    let mut batch = Vec::with_capacity(MAX_BATCH as usize);
     rt.block_on(async {
         while args.count.is_none_or(|n| seen < n) {
             // Wait for one item, then take whatever else is already pending: one batch, one
@@ -118,6 +135,7 @@ pub fn run(args: DumpArgs) -> Result<(), ToolError> {
                 }
             }
             for item in batch.drain(..) {
+                let pass = filter.event(&item.event);
                 let record = record_of(item, &log_iface);
                 if let Some((path, w)) = log.as_mut() {
                     w.write(&record).map_err(|source| ToolError::Io {
@@ -125,8 +143,15 @@ pub fn run(args: DumpArgs) -> Result<(), ToolError> {
                         source,
                     })?;
                 }
-                out.line(format_args!("{}", render(&record, &codec, args.json)))?;
-                seen += 1;
+                if let LogFrame::Classic { frame, .. } = &record.frame {
+                    gate.observe(frame);
+                }
+                if pass {
+                    gate.push(record, &mut |c: &Codec, r: LogRecord| {
+                        print_record(&mut out, &mut line, c, &r, as_json)
+                    })?;
+                    seen += 1;
+                }
             }
             if let Some((path, w)) = log.as_mut() {
                 w.flush().map_err(|source| ToolError::Io {
@@ -137,5 +162,20 @@ pub fn run(args: DumpArgs) -> Result<(), ToolError> {
             out.flush()?;
         }
         Ok::<(), ToolError>(())
-    })
+    })?;
+    gate.finish(&mut |c: &Codec, r: LogRecord| print_record(&mut out, &mut line, c, &r, as_json))?;
+    out.flush()
+}
+
+/// Print one record as `drivebus decode` does, through a reused line buffer.
+fn print_record(
+    out: &mut Stdout,
+    line: &mut String,
+    codec: &Codec,
+    record: &LogRecord,
+    as_json: bool,
+) -> Result<(), ToolError> {
+    line.clear();
+    render_into(line, record, codec, as_json);
+    out.line(format_args!("{line}"))
 }

@@ -8,6 +8,7 @@
 
 use drivebus_drivers::can::{CanIface, IfaceBus};
 
+use crate::cmd::filter::{self, CanFilter};
 use crate::error::ToolError;
 
 /// Parse an `--iface` value.
@@ -15,6 +16,15 @@ pub fn parse(value: &str) -> Result<CanIface, ToolError> {
     value
         .parse()
         .map_err(|e| ToolError::Usage(format!("--iface: {e}")))
+}
+
+/// Split an `--iface IF[,FILTER]...` value (candump's filters, `cmd::filter`): the bus text,
+/// checked, and the filters.
+pub fn parse_filtered(value: &str) -> Result<(&str, CanFilter), ToolError> {
+    let (bus, filter) =
+        filter::split(value).map_err(|e| ToolError::Usage(format!("--iface: {e}")))?;
+    parse(bus)?;
+    Ok((bus, filter))
 }
 
 /// Parse an `--iface` value and open a socket on that bus.
@@ -43,5 +53,19 @@ mod tests {
         let e = open(&format!("socketcand://127.0.0.1:{port}/vcan0")).unwrap_err();
         assert_eq!(e.exit_code(), 3, "{e}");
         assert!(e.to_string().contains("drivebus bus serve"), "{e}");
+    }
+
+    #[test]
+    fn filters_follow_the_interface_as_with_candump() {
+        let (bus, f) = parse_filtered("vcan0,123:7FF,400~700").unwrap();
+        assert_eq!(bus, "vcan0");
+        assert_eq!(f.ids.len(), 2);
+        let (bus, f) = parse_filtered("socketcand://127.0.0.1:29536/vcan0,#FF").unwrap();
+        assert_eq!(bus, "socketcand://127.0.0.1:29536/vcan0");
+        assert_eq!(f.error_mask, Some(0xFF));
+        let e = parse_filtered("vcan0,12Z:7FF").unwrap_err();
+        assert_eq!(e.exit_code(), 2);
+        assert!(e.to_string().contains("'Z' at position 3"), "{e}");
+        assert!(parse_filtered("can 0,123:7FF").is_err());
     }
 }

@@ -11,6 +11,9 @@
 //! drivebus mrj4 explain '<SOH>001<STX>81<ETX>FF'
 //! drivebus sim mrj4 --stations 0,1                              prints the pty path it serves
 //! ```
+//!
+//! `--json` makes `status`, `alarms`, `params`, `set` and `io` print one JSON document instead of
+//! the text (docs/json/mrj4.md); both come from the same reads.
 
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -57,9 +60,30 @@ pub struct Mrj4Args {
     /// config instead of the defaults.
     #[arg(long, global = true)]
     pub config: Option<PathBuf>,
+    /// One JSON document instead of the text (docs/json/mrj4.md; not for `explain`).
+    #[arg(long, global = true)]
+    pub json: bool,
     /// What to do.
     #[command(subcommand)]
     pub command: Mrj4Command,
+}
+
+/// The `schema` version of the `--json` documents (docs/json/mrj4.md).
+pub const SCHEMA: u32 = 1;
+
+/// What a reading command found: its text and its JSON document, built from the same reads.
+struct Report {
+    text: String,
+    json: serde_json::Value,
+}
+
+/// The document of `command` on `station` with the command's own `fields`.
+fn document(command: &str, station: u8, fields: serde_json::Value) -> serde_json::Value {
+    let mut doc = serde_json::json!({"schema": SCHEMA, "command": command, "station": station});
+    if let (Some(d), serde_json::Value::Object(f)) = (doc.as_object_mut(), fields) {
+        d.extend(f);
+    }
+    doc
 }
 
 /// The `mrj4` subcommands.
@@ -138,6 +162,9 @@ pub struct SimMrj4Args {
     /// station follows --pulse-pps by itself.
     #[arg(long)]
     pub servo_on: bool,
+    /// Print what is served as one JSON line instead of the path (docs/json/sim.md).
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// Parse `STATION=VALUE` (e.g. `0=2.5`).
@@ -207,10 +234,11 @@ pub fn run(args: Mrj4Args) -> Result<(), ToolError> {
     runtime()?.block_on(async move {
         let link = SerialLink::open(&port, framing, link_settings, settings.dialect.to_dialect())?;
         let amp = Amplifier::new(Arc::new(link), station);
-        let text = match &args.command {
-            Mrj4Command::Status => status_text(&amp).await?,
-            Mrj4Command::Alarms => alarms_text(&amp).await?,
-            Mrj4Command::Params { names } => params_text(&amp, names).await?,
+        let n = station.number();
+        let report = match &args.command {
+            Mrj4Command::Status => status_report(&amp, n).await?,
+            Mrj4Command::Alarms => alarms_report(&amp, n).await?,
+            Mrj4Command::Params { names } => params_report(&amp, n, names).await?,
             Mrj4Command::Set {
                 param,
                 value,
@@ -225,23 +253,36 @@ pub fn run(args: Mrj4Args) -> Result<(), ToolError> {
                     WriteMode::Ram
                 };
                 let after = amp.write_param_text(id, value, mode).await?;
-                format!(
-                    "{id} = {} ({})\n",
-                    after.display(),
-                    if *eeprom { "EEP-ROM" } else { "RAM" }
-                )
+                let memory = if *eeprom { "EEP-ROM" } else { "RAM" };
+                Report {
+                    text: format!("{id} = {} ({memory})\n", after.display()),
+                    json: document(
+                        "set",
+                        n,
+                        serde_json::json!({"param": id.to_string(), "value": after.display(), "memory": memory}),
+                    ),
+                }
             }
-            Mrj4Command::Io => io_text(&amp).await?,
-            Mrj4Command::Explain { .. } => String::new(),
+            Mrj4Command::Io => io_report(&amp, n).await?,
+            Mrj4Command::Explain { .. } => Report {
+                text: String::new(),
+                json: serde_json::Value::Null,
+            },
         };
-        emit(&text)
+        if args.json {
+            emit(&format!("{}\n", report.json))
+        } else {
+            emit(&report.text)
+        }
     })
 }
 
-async fn status_text(
+async fn status_report(
     amp: &Amplifier<drivebus_drivers::serial::SerialStream>,
-) -> Result<String, ToolError> {
+    station: u8,
+) -> Result<Report, ToolError> {
     let mut out = String::new();
+    let mut items = Vec::new();
     for item in StatusItem::ALL {
         let r = amp.status(*item).await?;
         let _ = writeln!(
@@ -251,20 +292,33 @@ async fn status_text(
             r.value,
             r.unit.symbol()
         );
+        items.push(serde_json::json!({
+            "item": item.name(),
+            "value": r.value,
+            "unit": r.unit.symbol(),
+            "raw": r.raw,
+            "alarm_present": r.alarm_present,
+        }));
     }
-    Ok(out)
+    Ok(Report {
+        text: out,
+        json: document("status", station, serde_json::json!({"items": items})),
+    })
 }
 
-async fn alarms_text(
+async fn alarms_report(
     amp: &Amplifier<drivebus_drivers::serial::SerialStream>,
-) -> Result<String, ToolError> {
+    station: u8,
+) -> Result<Report, ToolError> {
     let mut out = String::new();
-    match amp.current_alarm().await? {
+    let current = amp.current_alarm().await?;
+    match current {
         Some(a) => {
             let _ = writeln!(out, "current alarm: {a} {}", a.name().unwrap_or(""));
         }
         None => out.push_str("current alarm: none\n"),
     }
+    let mut history = Vec::new();
     for e in amp.alarm_history().await? {
         match e.alarm {
             Some(a) => {
@@ -280,20 +334,36 @@ async fn alarms_text(
                 let _ = writeln!(out, "history {:>2}: -", e.index);
             }
         }
+        history.push(serde_json::json!({
+            "index": e.index,
+            "alarm": e.alarm.map(|a| a.to_string()),
+            "name": e.alarm.and_then(|a| a.name()),
+            "hours": e.hours,
+        }));
     }
-    Ok(out)
+    let current = current.map(|a| serde_json::json!({"alarm": a.to_string(), "name": a.name()}));
+    Ok(Report {
+        text: out,
+        json: document(
+            "alarms",
+            station,
+            serde_json::json!({"current": current, "history": history}),
+        ),
+    })
 }
 
-async fn params_text(
+async fn params_report(
     amp: &Amplifier<drivebus_drivers::serial::SerialStream>,
+    station: u8,
     names: &[String],
-) -> Result<String, ToolError> {
+) -> Result<Report, ToolError> {
     let list: Vec<String> = if names.is_empty() {
         DEFAULT_PARAMS.iter().map(|s| (*s).to_owned()).collect()
     } else {
         names.to_vec()
     };
     let mut out = String::new();
+    let mut params = Vec::new();
     for name in &list {
         let id: ParamId = name.parse().map_err(|e| ToolError::Usage(format!("{e}")))?;
         let r = amp.read_param(id).await?;
@@ -305,13 +375,30 @@ async fn params_text(
             r.lower_display(),
             r.upper_display()
         );
+        params.push(serde_json::json!({
+            "param": id.to_string(),
+            "symbol": symbol.to_string(),
+            "value": r.display(),
+            "lower": r.lower_display(),
+            "upper": r.upper_display(),
+        }));
     }
-    Ok(out)
+    Ok(Report {
+        text: out,
+        json: document("params", station, serde_json::json!({"params": params})),
+    })
 }
 
-async fn io_text(
+/// One I/O word for the document: its bits and the names of the bits set.
+fn io_word<F: bitflags::Flags<Bits = u32>>(word: &F) -> serde_json::Value {
+    let names: Vec<&str> = word.iter_names().map(|(name, _)| name).collect();
+    serde_json::json!({"bits": word.bits(), "set": names})
+}
+
+async fn io_report(
     amp: &Amplifier<drivebus_drivers::serial::SerialStream>,
-) -> Result<String, ToolError> {
+    station: u8,
+) -> Result<Report, ToolError> {
     let io = amp.io().await?;
     let mut out = String::new();
     let _ = writeln!(
@@ -344,7 +431,18 @@ async fn io_text(
         io.output_pins.bits(),
         io.output_pins
     );
-    Ok(out)
+    let json = document(
+        "io",
+        station,
+        serde_json::json!({
+            "input_devices": io_word(&io.input_devices),
+            "input_pins": io_word(&io.input_pins),
+            "comm_input_devices": io_word(&io.comm_input_devices),
+            "output_devices": io_word(&io.output_devices),
+            "output_pins": io_word(&io.output_pins),
+        }),
+    );
+    Ok(Report { text: out, json })
 }
 
 /// Parse a frame given as hex bytes (`01 30 ...`, `013031...`) or as text with control-character
@@ -768,7 +866,19 @@ pub fn run_sim(args: SimMrj4Args) -> Result<(), ToolError> {
         let pair = pty_pair()?;
         let line = Arc::new(MockLine::new(stations));
         let list: Vec<String> = args.stations.iter().map(u8::to_string).collect();
-        emit(&format!("{}\n", pair.path.display()))?;
+        if args.json {
+            let doc = serde_json::json!({
+                "schema": crate::cmd::sim::SCHEMA,
+                "document": "mrj4_mock",
+                "path": pair.path.display().to_string(),
+                "stations": args.stations,
+                "mode": format!("{:?}", args.mode).to_lowercase(),
+                "baud": args.baud,
+            });
+            emit(&format!("{doc}\n"))?;
+        } else {
+            emit(&format!("{}\n", pair.path.display()))?;
+        }
         note!(
             "mock MR-J4 stations {} ({:?} mode) serving on {}",
             list.join(","),

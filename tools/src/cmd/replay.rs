@@ -15,7 +15,8 @@
 //!
 //! Interfaces (each IF a SocketCAN interface or `socketcand://HOST:PORT/CHANNEL`):
 //! `--iface IF` sends everything on IF whatever interface the log names;
-//! `--iface LOGIF=IF` (repeatable) maps each interface of the log, and a log interface with no
+//! `--iface IF=LOGIF` (repeatable) sends the frames the log recorded on LOGIF onto IF, in
+//! canplayer's order (`<write-if>=<log-if>`, e.g. `can0=vcan0`), and a log interface with no
 //! mapping is refused before anything is sent. Error frames (reports of the recording controller)
 //! and CAN FD frames (a classic socket cannot send them) are skipped and counted. A raw DLC 9..15
 //! (`_E` suffix) is sent as recorded on SocketCAN (socketcand carries DLC 0..8, so there it goes
@@ -41,13 +42,14 @@ use crate::error::ToolError;
 /// Arguments of `drivebus replay`.
 #[derive(Debug, Args)]
 #[command(
-    after_help = "Example:\n  drivebus replay session.log --iface vcan0 --speed 2\n  drivebus replay two-buses.log --iface vcan0=can0 --iface vcan10=can1 --loop\n  drivebus replay big.log --iface can0 --speed 100 --dry-run"
+    after_help = "Example:\n  drivebus replay session.log --iface vcan0 --speed 2\n  drivebus replay two-buses.log --iface can0=vcan0 --iface can1=vcan10 --loop\n  drivebus replay big.log --iface can0 --speed 100 --dry-run"
 )]
 pub struct ReplayArgs {
     /// candump -L log file to send.
     pub log: PathBuf,
-    /// Where to send: `IF` for every frame, or `LOGIF=IF` per interface of the log (repeatable).
-    #[arg(long = "iface", required = true, value_name = "IF|LOGIF=IF")]
+    /// Where to send: `IF` for every frame, or `IF=LOGIF` (canplayer's `<write-if>=<log-if>`)
+    /// per interface of the log (repeatable).
+    #[arg(long = "iface", required = true, value_name = "IF|IF=LOGIF")]
     pub ifaces: Vec<String>,
     /// Speed factor: 2 plays twice as fast, 0.5 at half speed.
     #[arg(long, default_value_t = 1.0)]
@@ -66,16 +68,18 @@ pub enum ReplayError {
     /// The speed factor is not a positive finite number.
     #[error("--speed {0}: must be a positive number")]
     BadSpeed(f64),
-    /// A `--iface` value is neither `IF` nor `LOGIF=IF`.
-    #[error("--iface {0:?}: give IF, or LOGIF=IF to map one interface of the log")]
+    /// A `--iface` value is neither `IF` nor `IF=LOGIF`.
+    #[error(
+        "--iface {0:?}: give IF, or IF=LOGIF to send the log's LOGIF frames on IF (canplayer's <write-if>=<log-if>)"
+    )]
     BadMapping(String),
     /// Both a plain `--iface IF` and other `--iface` values were given.
     #[error(
         "--iface {0:?}: a plain IF sends everything, it cannot be combined with other --iface values"
     )]
     MixedMapping(String),
-    /// The log names an interface that no `--iface LOGIF=IF` maps.
-    #[error("the log has frames on {0}, which no --iface {0}=IF maps")]
+    /// The log names an interface that no `--iface IF=LOGIF` maps.
+    #[error("the log has frames on {0}, which no --iface IF={0} maps")]
     Unmapped(String),
     /// The log, scaled by the speed, lasts longer than a timer can represent.
     #[error("the log's span divided by --speed {0} is too long to schedule")]
@@ -97,7 +101,8 @@ impl IfaceMap {
         let mut each = BTreeMap::new();
         for v in values {
             match v.split_once('=') {
-                Some((from, to)) if !from.is_empty() && !to.is_empty() && !to.contains('=') => {
+                // canplayer's order: <write-if>=<log-if>.
+                Some((to, from)) if !from.is_empty() && !to.is_empty() && !from.contains('=') => {
                     each.insert(from.to_owned(), to.to_owned());
                 }
                 Some(_) => return Err(ReplayError::BadMapping(v.clone())),
@@ -571,7 +576,7 @@ mod tests {
         let s = |v: &[&str]| v.iter().map(|x| x.to_string()).collect::<Vec<_>>();
         let all = IfaceMap::parse(&s(&["vcan0"])).unwrap();
         assert_eq!(all.target("vcan10"), Ok("vcan0"));
-        let each = IfaceMap::parse(&s(&["vcan0=can0", "vcan10=can1"])).unwrap();
+        let each = IfaceMap::parse(&s(&["can0=vcan0", "can1=vcan10"])).unwrap();
         assert_eq!(each.target("vcan10"), Ok("can1"));
         assert_eq!(each.target("vcan0"), Ok("can0"));
         assert_eq!(
@@ -579,10 +584,10 @@ mod tests {
             Err(ReplayError::Unmapped("can5".into()))
         );
         assert_eq!(
-            IfaceMap::parse(&s(&["vcan0", "vcan1=can1"])),
+            IfaceMap::parse(&s(&["vcan0", "can1=vcan1"])),
             Err(ReplayError::MixedMapping("vcan0".into()))
         );
-        for bad in ["=can0", "vcan0=", "a=b=c", ""] {
+        for bad in ["=vcan0", "can0=", "a=b=c", ""] {
             assert_eq!(
                 IfaceMap::parse(&s(&[bad])),
                 Err(ReplayError::BadMapping(bad.into()))
@@ -622,7 +627,7 @@ mod tests {
         // log in memory); now the peak is the read buffer, one line and one record.
         let path = log_file("memory", 30_000);
         let log_bytes = std::fs::metadata(&path).unwrap().len();
-        let map = map(&["vcan0=can0", "vcan1=can1"]);
+        let map = map(&["can0=vcan0", "can1=vcan1"]);
         let (result, peak_bytes) = crate::test_alloc::peak_heap(|| {
             let mut log = Log::open(&path)?;
             let checked = check(&mut log, &map, 1e6)?;
@@ -670,7 +675,7 @@ mod tests {
     fn an_unmapped_interface_is_refused_by_the_check_and_a_pipe_is_not_a_log() {
         let path = log_file("unmapped", 2);
         let mut log = Log::open(&path).unwrap();
-        let err = match check(&mut log, &map(&["vcan0=can0"]), 1.0) {
+        let err = match check(&mut log, &map(&["can0=vcan0"]), 1.0) {
             Err(e) => e,
             Ok(_) => panic!("vcan1 is not mapped"),
         };

@@ -2,6 +2,9 @@
 //!
 //! Each experiment is one variant of [`SimCommand`] with its own `Args` struct and `run_*`
 //! function; add a variant and a match arm to extend it.
+//!
+//! `--json` documents (`sim lift`, `sim drive`, and the banner of `sim odrive` / `sim mrj4`)
+//! carry `"schema"` and `"document"` (which one it is): docs/json/sim.md.
 
 use std::path::PathBuf;
 
@@ -16,6 +19,24 @@ use drivebus_runtime::twin::{
 
 use crate::cmd::output::{emit, note, to_json, write_out};
 use crate::error::ToolError;
+
+/// The `schema` version of the `sim` JSON documents (docs/json/sim.md).
+pub const SCHEMA: u32 = 1;
+
+/// `value` (an object) as the `document` kind of `sim` JSON: `schema` and `document` first.
+pub fn sim_document<T: serde::Serialize>(document: &str, value: &T) -> Result<String, ToolError> {
+    let inner = serde_json::to_value(value).map_err(|e| ToolError::Failed(format!("JSON: {e}")))?;
+    let mut doc = serde_json::Map::new();
+    doc.insert("schema".into(), serde_json::json!(SCHEMA));
+    doc.insert("document".into(), serde_json::json!(document));
+    match inner {
+        serde_json::Value::Object(fields) => doc.extend(fields),
+        other => {
+            doc.insert("value".into(), other);
+        }
+    }
+    to_json(&serde_json::Value::Object(doc))
+}
 
 /// The `sim` subcommands.
 #[derive(Debug, Subcommand)]
@@ -297,10 +318,13 @@ fn run_lift(args: &LiftArgs) -> Result<(), ToolError> {
         }
         emit(&format!(
             "{}\n",
-            to_json(&Out {
-                tuning: tune_json,
-                tables: &tables
-            })?
+            sim_document(
+                "lift",
+                &Out {
+                    tuning: tune_json,
+                    tables: &tables
+                }
+            )?
         ))?;
     }
     if let Some(n) = args.seeds {
@@ -309,7 +333,7 @@ fn run_lift(args: &LiftArgs) -> Result<(), ToolError> {
             let s = setup.clone().effects(*on);
             let sweep = experiment::seed_sweep(&strategies, cases, &seeds, &s).map_err(failed)?;
             if args.json {
-                emit(&format!("{}\n", to_json(&sweep)?))?;
+                emit(&format!("{}\n", sim_document("lift_seed_sweep", &sweep)?))?;
             } else {
                 emit(&sweep.to_text())?;
             }
@@ -366,7 +390,7 @@ fn run_drive(args: &DriveArgs) -> Result<(), ToolError> {
     };
     let m = part.metrics();
     if args.json {
-        emit(&format!("{}\n", to_json(&m)?))?;
+        emit(&format!("{}\n", sim_document("drive", &m)?))?;
     } else {
         use std::fmt::Write as _;
         let mut t = String::new();

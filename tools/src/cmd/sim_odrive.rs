@@ -50,6 +50,32 @@ pub struct SimOdriveArgs {
     /// Stop after this many seconds (default: run until interrupted).
     #[arg(long)]
     pub duration_s: Option<f64>,
+    /// Print what is served as one JSON line instead of the text (docs/json/sim.md).
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// The one-line JSON of what `sim odrive` serves (docs/json/sim.md).
+fn served_json(args: &SimOdriveArgs, configs: &[MockConfig], path: Option<String>) -> String {
+    let boards: Vec<serde_json::Value> = configs
+        .iter()
+        .map(|c| {
+            serde_json::json!({
+                "serial": format!("{:012X}", c.serial_number),
+                "nodes": c.axes.iter().map(|a| a.node_id.get()).collect::<Vec<_>>(),
+            })
+        })
+        .collect();
+    serde_json::json!({
+        "schema": crate::cmd::sim::SCHEMA,
+        "document": "odrive_mock",
+        "transport": if args.serial { "ascii" } else { "can" },
+        "iface": if args.serial { None } else { Some(&args.iface) },
+        "path": path,
+        "dialect": args.dialect.as_str(),
+        "boards": boards,
+    })
+    .to_string()
 }
 
 fn axis_config(args: &SimOdriveArgs, node: NodeId) -> MockAxisConfig {
@@ -113,19 +139,27 @@ pub fn run(args: SimOdriveArgs) -> Result<(), ToolError> {
                 .into_iter()
                 .next()
                 .ok_or_else(|| ToolError::Usage("--nodes: give at least one node id".into()))?;
+            let path = pair.path.display().to_string();
+            let banner = if args.json {
+                format!(
+                    "{}\n",
+                    served_json(&args, std::slice::from_ref(&cfg), Some(path))
+                )
+            } else {
+                format!(
+                    "{path}\nserving a mock ODrive ({}) over ASCII 115200 8N1 on {path}\n",
+                    args.dialect
+                )
+            };
             let mock = std::sync::Arc::new(std::sync::Mutex::new(AsciiMock::new(cfg)));
             let task = ascii::serve(mock, pair.device_end);
-            emit(&format!(
-                "{}\nserving a mock ODrive ({}) over ASCII 115200 8N1 on {}\n",
-                pair.path.display(),
-                args.dialect,
-                pair.path.display()
-            ))?;
+            emit(&banner)?;
             // Keep the terminal end open so the pty stays up between clients.
             let _host_end = pair.host_end;
             wait(limit).await;
             task.abort();
         } else {
+            let banner_json = args.json.then(|| served_json(&args, &configs, None));
             let mut mocks = Vec::new();
             for c in configs {
                 let bus = iface::open(&args.iface)?;
@@ -134,12 +168,15 @@ pub fn run(args: SimOdriveArgs) -> Result<(), ToolError> {
             let n = mocks.len();
             let running = realtime::spawn(mocks);
             let list: Vec<String> = args.nodes.iter().map(u8::to_string).collect();
-            emit(&format!(
-                "serving {n} mock ODrive board(s) ({}) on {}: nodes {}\n",
-                args.dialect,
-                args.iface,
-                list.join(",")
-            ))?;
+            match banner_json {
+                Some(doc) => emit(&format!("{doc}\n"))?,
+                None => emit(&format!(
+                    "serving {n} mock ODrive board(s) ({}) on {}: nodes {}\n",
+                    args.dialect,
+                    args.iface,
+                    list.join(",")
+                ))?,
+            }
             wait(limit).await;
             running.stop();
         }

@@ -33,6 +33,8 @@
 //! Error words (bitflags, unknown bits retained): AxisError05, MotorError05 (u64), EncoderError05,
 //!   ControllerError05, SensorlessError05, ODriveError06
 //! arbitration_id(node, cmd) -> u16
+//! DialectDetector::observe(&frame) -> Option<Clue>; .verdict() -> Verdict { Undecided, Decided, Mixed };
+//!   .against(given): the first clue the traffic gives against a given dialect (detect.rs)
 //! ```
 //!
 //! # Choices
@@ -56,6 +58,7 @@
 
 mod cmd;
 mod codec;
+mod detect;
 mod dialect;
 mod enums;
 mod error;
@@ -72,6 +75,7 @@ pub use cmd::{Cmd, Requestable};
 pub use codec::{
     Codec, DEFAULT_FF_SCALE, Decoded, MAX_SERIAL_NUMBER, RequestStyle, arbitration_id,
 };
+pub use detect::{Clue, ClueKind, DialectDetector, Tally, Verdict};
 pub use dialect::Dialect;
 pub use enums::{
     AxisState, ControlMode, EnumError, InputMode, ProcedureResult, RebootAction, SdoOpcode,
