@@ -76,7 +76,7 @@ fn frames_only_one_dialect_sends_decide_it() {
         },
     ] {
         let f = encode(v05, 1, m);
-        let v = decided(&[encode(v05, 1, estimates.clone()), f]);
+        let v = decided(&[encode(v05, 1, estimates), f]);
         assert_eq!(dialect_of(v), Some(v05), "{v}");
     }
     // 0.6: a Get_Version reply, an Address reply, a procedure result, closed loop + trajectory done.
@@ -100,7 +100,7 @@ fn frames_only_one_dialect_sends_decide_it() {
         heartbeat06(AxisState::ClosedLoopControl, ProcedureResult::Success, true),
     ] {
         let f = encode(v06, 3, m);
-        let v = decided(&[encode(v06, 3, estimates.clone()), f]);
+        let v = decided(&[encode(v06, 3, estimates), f]);
         assert_eq!(dialect_of(v), Some(v06), "{v}");
     }
 }

@@ -79,13 +79,47 @@ impl LogTimestamp {
 
 impl fmt::Display for LogTimestamp {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        // can-utils: "(%010llu.%06llu)" or "(%010llu.%09llu)"
-        if self.nine_digits {
-            write!(f, "({:010}.{:09})", self.secs, self.nanos)
+        // can-utils: "(%010llu.%06llu)" or "(%010llu.%09llu)". Digits written by hand into one
+        // buffer: a decoder prints one per line, and `write!` with padding costs several calls.
+        let (fraction, digits) = if self.nine_digits {
+            (u64::from(self.nanos), 9)
         } else {
-            write!(f, "({:010}.{:06})", self.secs, self.nanos / 1000)
+            (u64::from(self.nanos / 1000), 6)
+        };
+        let mut buf = [0u8; 40];
+        let mut end = buf.len();
+        end -= 1;
+        buf[end] = b')';
+        for (value, width) in [(fraction, digits), (self.secs, 10)] {
+            let mut v = value;
+            let mut written = 0;
+            while written < width || v > 0 {
+                end -= 1;
+                buf[end] = b'0' + (v % 10) as u8;
+                v /= 10;
+                written += 1;
+            }
+            end -= 1;
+            buf[end] = if width == 10 { b'(' } else { b'.' };
         }
+        // Only ASCII digits and punctuation were written.
+        f.write_str(std::str::from_utf8(&buf[end..]).map_err(|_| fmt::Error)?)
     }
+}
+
+/// Write `bytes` as upper-case hex with one `write_str` (a record's data is at most 64 bytes).
+fn write_hex(f: &mut fmt::Formatter<'_>, bytes: &[u8]) -> fmt::Result {
+    const DIGITS: &[u8; 16] = b"0123456789ABCDEF";
+    let mut buf = [0u8; 128];
+    for chunk in bytes.chunks(buf.len() / 2) {
+        for (i, b) in chunk.iter().enumerate() {
+            buf[2 * i] = DIGITS[usize::from(b >> 4)];
+            buf[2 * i + 1] = DIGITS[usize::from(b & 0xF)];
+        }
+        // Only hex digits were written.
+        f.write_str(std::str::from_utf8(&buf[..2 * chunk.len()]).map_err(|_| fmt::Error)?)?;
+    }
+    Ok(())
 }
 
 /// Which way a frame went, the trailing ` R`/` T` field of `candump -x`.
@@ -298,7 +332,7 @@ fn parse_bytes(s: &str, out: &mut [u8], max: usize) -> Result<usize, LineError> 
 
 /// Parse the frame field (`ID#DATA`, the cansend syntax) of a candump line.
 pub fn parse_frame(s: &str) -> Result<LogFrame, LineError> {
-    let Some(hash) = s.find('#') else {
+    let Some(hash) = s.bytes().position(|c| c == b'#') else {
         return Err(LineError::MissingHash(s.to_owned()));
     };
     let (id_text, rest) = s.split_at(hash);
@@ -386,8 +420,9 @@ pub fn parse_frame(s: &str) -> Result<LogFrame, LineError> {
             _ => return Err(LineError::BadDlc(s.to_owned())),
         },
     };
-    let frame = CanFrame::new(id, data.get(..n).unwrap_or(&[]))
-        .ok_or(LineError::TooManyBytes { count: n, max: 8 })?;
+    let Some(frame) = CanFrame::new(id, data.get(..n).unwrap_or(&[])) else {
+        return Err(LineError::TooManyBytes { count: n, max: 8 });
+    };
     Ok(LogFrame::Classic { frame, len8_dlc })
 }
 
@@ -397,25 +432,34 @@ fn parse_timestamp(tok: &str) -> Result<LogTimestamp, LineError> {
         .strip_prefix('(')
         .and_then(|t| t.strip_suffix(')'))
         .ok_or_else(bad)?;
-    let (secs, frac) = inner.split_once('.').ok_or_else(bad)?;
-    if secs.is_empty() || !secs.bytes().all(|c| c.is_ascii_digit()) {
+    // One pass over the bytes (a decoder parses one per line): digits, a dot, digits.
+    let (secs, frac) = inner.split_at(inner.bytes().position(|c| c == b'.').ok_or_else(bad)?);
+    let frac = frac.get(1..).unwrap_or("");
+    if secs.is_empty() {
         return Err(bad());
     }
-    if !frac.bytes().all(|c| c.is_ascii_digit()) {
-        return Err(bad());
+    let mut secs_value: u64 = 0;
+    for c in secs.bytes() {
+        let digit = c.checked_sub(b'0').filter(|d| *d <= 9).ok_or_else(bad)?;
+        secs_value = secs_value
+            .checked_mul(10)
+            .and_then(|v| v.checked_add(u64::from(digit)))
+            .ok_or_else(bad)?;
     }
-    let secs: u64 = secs.parse().map_err(|_| bad())?;
-    let value: u32 = frac
-        .parse()
-        .map_err(|_| LineError::BadFraction(frac.to_owned()))?;
+    let mut value: u64 = 0;
+    for c in frac.bytes() {
+        let digit = c.checked_sub(b'0').filter(|d| *d <= 9).ok_or_else(bad)?;
+        value = value.saturating_mul(10).saturating_add(u64::from(digit));
+    }
+    let value = u32::try_from(value).map_err(|_| LineError::BadFraction(frac.to_owned()))?;
     match frac.len() {
         6 => Ok(LogTimestamp {
-            secs,
+            secs: secs_value,
             nanos: value * 1000,
             nine_digits: false,
         }),
         9 => Ok(LogTimestamp {
-            secs,
+            secs: secs_value,
             nanos: value,
             nine_digits: true,
         }),
@@ -427,8 +471,15 @@ fn parse_timestamp(tok: &str) -> Result<LogTimestamp, LineError> {
 pub fn parse_line(line: &str) -> Result<LogRecord, LineError> {
     let mut fields = line.split_ascii_whitespace();
     let timestamp = parse_timestamp(fields.next().unwrap_or(""))?;
-    let iface = fields.next().ok_or(LineError::MissingInterface)?.to_owned();
-    let frame = parse_frame(fields.next().ok_or(LineError::MissingFrame)?)?;
+    // let-else, not `ok_or`: an error value built (and dropped) per good line shows in a decoder.
+    let Some(iface) = fields.next() else {
+        return Err(LineError::MissingInterface);
+    };
+    let iface = iface.to_owned();
+    let Some(frame) = fields.next() else {
+        return Err(LineError::MissingFrame);
+    };
+    let frame = parse_frame(frame)?;
     let direction = match fields.next() {
         None => None,
         Some("R") => Some(Direction::Received),
@@ -468,9 +519,7 @@ impl fmt::Display for LogFrame {
                     }
                     return Ok(());
                 }
-                for b in frame.data() {
-                    write!(f, "{b:02X}")?;
-                }
+                write_hex(f, frame.data())?;
                 if let Some(d) = len8_dlc.filter(|_| frame.dlc() == 8) {
                     write!(f, "_{d:X}")?;
                 }
@@ -478,18 +527,18 @@ impl fmt::Display for LogFrame {
             }
             LogFrame::Error { frame, len } => {
                 write!(f, "{:08X}#", frame.can_id())?;
-                for b in frame.data().iter().take(usize::from(*len)) {
-                    write!(f, "{b:02X}")?;
-                }
-                Ok(())
+                write_hex(
+                    f,
+                    frame
+                        .data()
+                        .get(..usize::from(*len))
+                        .unwrap_or(frame.data()),
+                )
             }
             LogFrame::Fd(fd) => {
                 write_id(f, &fd.id())?;
                 write!(f, "##{:X}", fd.flags())?;
-                for b in fd.data() {
-                    write!(f, "{b:02X}")?;
-                }
-                Ok(())
+                write_hex(f, fd.data())
             }
         }
     }

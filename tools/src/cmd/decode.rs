@@ -109,21 +109,17 @@ pub fn run(args: DecodeArgs) -> Result<(), ToolError> {
     };
     // Buffered: one write per 64 KiB of lines (a line-buffered stdout costs a syscall per line).
     let mut out = Stdout::stdout();
+    let mut block = LineBlock::new();
     let mut malformed = 0usize;
-    let mut line = String::with_capacity(256);
     let as_json = args.json;
     let mut ready = |codec: &Codec,
                      item: Result<LogRecord, LogLineError>|
      -> Result<(), ToolError> {
         match item {
-            Ok(record) => {
-                line.clear();
-                render_into(&mut line, &record, codec, as_json);
-                out.line(format_args!("{line}"))
-            }
+            Ok(record) => block.record(&mut out, &record, codec, as_json),
             Err(e) => {
                 let obj = json!({"schema": SCHEMA, "kind": "malformed", "line": e.line, "error": e.error.to_string(), "text": e.text});
-                out.line(format_args!("{obj}"))
+                block.line(&mut out, format_args!("{obj}"))
             }
         }
     };
@@ -155,7 +151,7 @@ pub fn run(args: DecodeArgs) -> Result<(), ToolError> {
         }
     }
     gate.finish(&mut ready)?;
-    drop(ready);
+    block.hand_over(&mut out)?;
     out.flush()?;
     if malformed > 0 {
         return Err(ToolError::Failed(format!(
@@ -167,6 +163,73 @@ pub fn run(args: DecodeArgs) -> Result<(), ToolError> {
 
 /// Read buffer of the log.
 const READ_BUFFER_BYTES: usize = 256 * 1024;
+
+/// How long a [`LineBlock`] grows before it is handed to stdout.
+const BLOCK_BYTES: usize = 60 * 1024;
+
+/// Rendered lines gathered into one block, handed to stdout when it is [`BLOCK_BYTES`] long or
+/// at [`LineBlock::hand_over`]: one copy per block instead of one formatted write per line.
+pub struct LineBlock {
+    text: String,
+}
+
+impl Default for LineBlock {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl LineBlock {
+    /// An empty block.
+    pub fn new() -> Self {
+        Self {
+            text: String::with_capacity(BLOCK_BYTES + 1024),
+        }
+    }
+
+    fn next_line(&mut self, out: &mut Stdout) -> Result<(), ToolError> {
+        if self.text.len() >= BLOCK_BYTES {
+            self.hand_over(out)?;
+        }
+        if !self.text.is_empty() {
+            self.text.push('\n');
+        }
+        Ok(())
+    }
+
+    /// Add one record as `drivebus decode` prints it.
+    pub fn record(
+        &mut self,
+        out: &mut Stdout,
+        record: &LogRecord,
+        codec: &Codec,
+        as_json: bool,
+    ) -> Result<(), ToolError> {
+        self.next_line(out)?;
+        render_into(&mut self.text, record, codec, as_json);
+        Ok(())
+    }
+
+    /// Add one line of text.
+    pub fn line(
+        &mut self,
+        out: &mut Stdout,
+        text: std::fmt::Arguments<'_>,
+    ) -> Result<(), ToolError> {
+        self.next_line(out)?;
+        let _ = self.text.write_fmt(text);
+        Ok(())
+    }
+
+    /// Hand what is gathered to stdout's buffer (then `flush` it to write it out now).
+    pub fn hand_over(&mut self, out: &mut Stdout) -> Result<(), ToolError> {
+        if !self.text.is_empty() {
+            out.line(format_args!("{}", self.text))?;
+            self.text.clear();
+        }
+        Ok(())
+    }
+}
 
 /// The `schema` version of the decode and dump JSON objects (docs/json/decode.md).
 pub const SCHEMA: u32 = 1;
@@ -182,14 +245,22 @@ fn push_field(line: &mut String, field: &Field) {
     line.push(' ');
     line.push_str(field.name);
     line.push('=');
-    let _ = match field.value {
-        FieldValue::F32(v) => write!(line, "{v}"),
-        FieldValue::U32(v) => write!(line, "{v}"),
-        FieldValue::U64(v) => write!(line, "{v}"),
-        FieldValue::I32(v) => write!(line, "{v}"),
-        FieldValue::Bool(b) => write!(line, "{b}"),
-        FieldValue::Enum { raw, name: Some(n) } => write!(line, "{n}({raw})"),
-        FieldValue::Enum { raw, name: None } => write!(line, "{raw}"),
+    let mut int = itoa::Buffer::new();
+    match field.value {
+        FieldValue::F32(v) => {
+            let _ = write!(line, "{v}");
+        }
+        FieldValue::U32(v) => line.push_str(int.format(v)),
+        FieldValue::U64(v) => line.push_str(int.format(v)),
+        FieldValue::I32(v) => line.push_str(int.format(v)),
+        FieldValue::Bool(b) => line.push_str(if b { "true" } else { "false" }),
+        FieldValue::Enum { raw, name: Some(n) } => {
+            line.push_str(n);
+            line.push('(');
+            line.push_str(int.format(raw));
+            line.push(')');
+        }
+        FieldValue::Enum { raw, name: None } => line.push_str(int.format(raw)),
         FieldValue::Flags { raw, .. } => {
             let _ = write!(line, "0x{raw:X}[");
             for (i, name) in field.value.flag_names().into_iter().flatten().enumerate() {
@@ -199,14 +270,12 @@ fn push_field(line: &mut String, field: &Field) {
                 line.push_str(name);
             }
             line.push(']');
-            Ok(())
         }
         FieldValue::Bytes { .. } => {
             line.push_str("0x");
             push_hex(line, field.value.as_bytes());
-            Ok(())
         }
-    };
+    }
     if !field.unit.is_empty() {
         line.push(' ');
         line.push_str(field.unit);
@@ -317,7 +386,10 @@ pub fn render_into(line: &mut String, record: &LogRecord, codec: &Codec, as_json
     match &record.frame {
         LogFrame::Classic { frame, .. } => match codec.decode(frame) {
             Ok(d) => {
-                let _ = write!(line, "node {} {}", d.node.get(), d.message.name());
+                line.push_str("node ");
+                line.push_str(itoa::Buffer::new().format(d.node.get()));
+                line.push(' ');
+                line.push_str(d.message.name());
                 if d.message.is_request() {
                     line.push_str(" (request)");
                 }
@@ -446,6 +518,7 @@ mod tests {
             true,
         ))
         .unwrap();
+        assert_eq!(v["schema"], SCHEMA);
         assert_eq!(v["kind"], "message");
         assert_eq!(v["node"], 3);
         assert_eq!(v["message"], "Get_Encoder_Estimates");

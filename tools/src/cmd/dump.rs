@@ -21,7 +21,7 @@ use drivebus_drivers::can::{BusEvent, CanBus, Received};
 use drivebus_protocol::odrive::can::Codec;
 
 use crate::cmd::args::positive_duration;
-use crate::cmd::decode::render_into;
+use crate::cmd::decode::LineBlock;
 use crate::cmd::dialect::{DialectChoice, DialectGate};
 use crate::cmd::iface;
 use crate::cmd::output::{Stdout, note};
@@ -109,7 +109,7 @@ pub fn run(args: DumpArgs) -> Result<(), ToolError> {
         );
     }
     let mut out = Stdout::stdout();
-    let mut line = String::with_capacity(256);
+    let mut block = LineBlock::new();
     let as_json = args.json;
     let mut gate = DialectGate::new("drivebus dump", args.dialect);
     let mut seen = 0u64;
@@ -148,7 +148,7 @@ pub fn run(args: DumpArgs) -> Result<(), ToolError> {
                 }
                 if pass {
                     gate.push(record, &mut |c: &Codec, r: LogRecord| {
-                        print_record(&mut out, &mut line, c, &r, as_json)
+                        block.record(&mut out, &r, c, as_json)
                     })?;
                     seen += 1;
                 }
@@ -159,23 +159,12 @@ pub fn run(args: DumpArgs) -> Result<(), ToolError> {
                     source,
                 })?;
             }
+            block.hand_over(&mut out)?;
             out.flush()?;
         }
         Ok::<(), ToolError>(())
     })?;
-    gate.finish(&mut |c: &Codec, r: LogRecord| print_record(&mut out, &mut line, c, &r, as_json))?;
+    gate.finish(&mut |c: &Codec, r: LogRecord| block.record(&mut out, &r, c, as_json))?;
+    block.hand_over(&mut out)?;
     out.flush()
-}
-
-/// Print one record as `drivebus decode` does, through a reused line buffer.
-fn print_record(
-    out: &mut Stdout,
-    line: &mut String,
-    codec: &Codec,
-    record: &LogRecord,
-    as_json: bool,
-) -> Result<(), ToolError> {
-    line.clear();
-    render_into(line, record, codec, as_json);
-    out.line(format_args!("{line}"))
 }
