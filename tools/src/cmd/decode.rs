@@ -165,7 +165,7 @@ pub fn run(args: DecodeArgs) -> Result<(), ToolError> {
 const READ_BUFFER_BYTES: usize = 256 * 1024;
 
 /// How long a [`LineBlock`] grows before it is handed to stdout.
-const BLOCK_BYTES: usize = 60 * 1024;
+pub const BLOCK_BYTES: usize = 60 * 1024;
 
 /// Rendered lines gathered into one block, handed to stdout when it is [`BLOCK_BYTES`] long or
 /// at [`LineBlock::hand_over`]: one copy per block instead of one formatted write per line.
