@@ -10,15 +10,11 @@ mod errors;
 mod report;
 
 use std::path::PathBuf;
-use std::sync::Arc;
 use std::time::Duration;
 
 use clap::{Args, Subcommand};
-use drivebus_drivers::odrive::{MonotonicClock, OdriveBus};
 use drivebus_protocol::odrive::can::{AxisState, Dialect, NodeId};
 
-use crate::cmd::iface;
-use crate::cmd::output::Stdout;
 use crate::error::ToolError;
 use report::Report;
 
@@ -129,21 +125,6 @@ pub enum ConfigAction {
     },
 }
 
-/// Arguments of `drivebus scan`.
-#[derive(Debug, Args)]
-#[command(after_help = "Example:\n  drivebus scan --iface can0 --dialect 0.5")]
-pub struct ScanArgs {
-    /// CAN bus: can0, vcan0 or socketcand://HOST:PORT/CHANNEL.
-    #[arg(long, default_value = "can0")]
-    pub iface: String,
-    /// Firmware dialect: 0.5 (listen for heartbeats) or 0.6 (also Address query).
-    #[arg(long, default_value = "0.6")]
-    pub dialect: Dialect,
-    /// Listening window, ms (three heartbeat periods by default).
-    #[arg(long, default_value_t = 300)]
-    pub window_ms: u64,
-}
-
 fn parse_state(s: &str) -> Result<AxisState, ToolError> {
     let by_name = match s {
         "idle" => Some(AxisState::Idle),
@@ -206,50 +187,5 @@ pub fn run(args: OdriveArgs) -> Result<(), ToolError> {
                 can::run(&args, node, timeout, &mut out).await
             }
         }
-    })
-}
-
-/// Run `drivebus scan`.
-pub fn run_scan(args: ScanArgs) -> Result<(), ToolError> {
-    runtime()?.block_on(async move {
-        let bus = iface::open(&args.iface)?;
-        let mut od = OdriveBus::new(bus, args.dialect, Arc::new(MonotonicClock::new()));
-        let found = od
-            .discover_async(
-                Duration::from_millis(args.window_ms),
-                Some(Duration::from_millis(200)),
-            )
-            .await?;
-        let mut out = Stdout::stdout();
-        if found.is_empty() {
-            out.line(format_args!(
-                "no ODrive heard on {} in {} ms",
-                args.iface, args.window_ms
-            ))?;
-        }
-        for d in &found {
-            let state = d
-                .heartbeat
-                .map_or("-".to_owned(), |h| h.axis_state.to_string());
-            let serial = d
-                .serial_number
-                .map_or("-".to_owned(), |s| format!("{s:012X}"));
-            let version = d.version.map_or("-".to_owned(), |v| v.to_string());
-            out.line(format_args!(
-                "node {:2}  state {state}  serial {serial}  {version}",
-                d.node.get()
-            ))?;
-        }
-        for e in od.take_events() {
-            if let drivebus_drivers::odrive::OdriveEvent::NodeIdConflict { node, serials } = e {
-                out.line(format_args!(
-                    "CONFLICT: node {} answered by serials {:012X} and {:012X}",
-                    node.get(),
-                    serials.0,
-                    serials.1
-                ))?;
-            }
-        }
-        out.flush()
     })
 }
