@@ -5,11 +5,14 @@
 //! - [`control`]: the paper's controllers as allocation-free discrete blocks (Tustin), mecanum
 //!   kinematics, lift synchronisation, trajectories.
 //! - [`twin`]: the deterministic digital twin; [`twin::run_mission`] is the one-call entry point.
+//! - [`fleet`]: the machine on a Zenoh session (presence, status, events, info, commands, the
+//!   control lease) and the control room's client.
 //! - [`ident`]: system identification of the wheel and lift plants (chirp, Welch/H1 with
 //!   coherence, least-squares fit of the paper's models).
 #![warn(missing_docs)]
 
 pub mod control;
+pub mod fleet;
 pub mod forklift;
 pub mod ident;
 pub mod operator;

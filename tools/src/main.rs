@@ -56,6 +56,12 @@ enum Command {
         after_help = "Example:\n  drivebus bus serve --listen 127.0.0.1:29536 --channel vcan0"
     )]
     Bus(cmd::bus::BusCommand),
+    /// The fleet over Zenoh: the machines present, their status, e-stop (docs/fleet.md).
+    #[command(
+        subcommand,
+        after_help = "Example:\n  drivebus fleet ls --zenoh tcp/192.168.1.10:7447\n  drivebus fleet estop --all --zenoh tcp/192.168.1.10:7447 --key operator.key"
+    )]
+    Fleet(cmd::fleet::FleetCommand),
 }
 
 fn main() {
@@ -89,6 +95,7 @@ fn main() {
         Command::BusLoad(args) => cmd::bus_load::run(args),
         Command::Replay(args) => cmd::replay::run(args),
         Command::Bus(cmd) => cmd::bus::run(cmd),
+        Command::Fleet(cmd) => cmd::fleet::run(cmd),
     };
     match result {
         Ok(()) => {}

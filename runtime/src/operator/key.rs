@@ -11,7 +11,7 @@ use hmac::{Hmac, KeyInit, Mac};
 use sha2::Sha256;
 use thiserror::Error;
 
-use super::datagram::{BODY_LEN, DATAGRAM_LEN, OperatorCommand, TAG_LEN, encode_body};
+use super::datagram::{BODY_LEN, DATAGRAM_LEN, Envelope, OperatorCommand, TAG_LEN, encode_body_as};
 
 /// The key length, bytes (the SHA-256 output size, RFC 2104 §3's recommended minimum).
 pub const KEY_LEN: usize = 32;
@@ -238,6 +238,18 @@ impl LinkKey {
         self.keyed.clone()
     }
 
+    /// A key derived from this one for `context` (HMAC-SHA256 of the context under this key):
+    /// the fleet signs each machine's commands with the key derived for that machine's name, so
+    /// a command captured on one machine's key is forged on every other's. `None` only if the
+    /// derived bytes are all zero (probability 2^-256).
+    pub fn derive(&self, context: &str) -> Option<LinkKey> {
+        let mut mac = self.mac();
+        mac.update(context.as_bytes());
+        let mut bytes = [0u8; KEY_LEN];
+        bytes.copy_from_slice(&mac.finalize().into_bytes());
+        LinkKey::from_bytes(bytes).ok()
+    }
+
     /// The HMAC-SHA256 tag of a datagram body.
     pub fn tag(&self, body: &[u8; BODY_LEN]) -> [u8; TAG_LEN] {
         let mut mac = self.mac();
@@ -254,10 +266,16 @@ impl LinkKey {
         mac.verify_slice(tag).is_ok()
     }
 
-    /// The complete signed datagram of `cmd`.
+    /// The complete signed datagram of `cmd` (version 1: the anonymous operator).
     pub fn seal(&self, cmd: &OperatorCommand) -> [u8; DATAGRAM_LEN] {
+        self.seal_as(cmd, Envelope::default())
+    }
+
+    /// The complete signed datagram of `cmd` sent by `envelope.operator` (version 2 unless the
+    /// operator is 0).
+    pub fn seal_as(&self, cmd: &OperatorCommand, envelope: Envelope) -> [u8; DATAGRAM_LEN] {
         let mut body = [0u8; BODY_LEN];
-        encode_body(cmd, &mut body);
+        encode_body_as(cmd, envelope, &mut body);
         let mut out = [0u8; DATAGRAM_LEN];
         out[..BODY_LEN].copy_from_slice(&body);
         out[BODY_LEN..].copy_from_slice(&self.tag(&body));

@@ -15,13 +15,30 @@ use std::net::IpAddr;
 
 use super::rate_limit::TokenBucket;
 
+/// Where authenticated traffic comes from, as the rate limit sees it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum SourceId {
+    /// A UDP datagram's source address.
+    Ip(IpAddr),
+    /// A command over the fleet's Zenoh session, by the operator id it names (Zenoh hands a
+    /// subscriber no sender address; a key holder can name other ids, as it can send from
+    /// other addresses over UDP).
+    Fleet(u16),
+}
+
+impl From<IpAddr> for SourceId {
+    fn from(ip: IpAddr) -> Self {
+        SourceId::Ip(ip)
+    }
+}
+
 /// How many sources the table tracks at once (a fixed 32-entry array, about 2 KiB).
 pub const SOURCE_SLOTS: usize = 32;
 
 /// One tracked source.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Slot {
-    source: IpAddr,
+    source: SourceId,
     bucket: TokenBucket,
     last_seen_s: f64,
 }
@@ -48,7 +65,8 @@ impl SourceLimits {
 
     /// Take one token of `source` at `now_s` (monotonic seconds); false when its bucket is
     /// empty. A source not in the table gets a slot (a free one, else the least recently seen).
-    pub fn try_take(&mut self, source: IpAddr, now_s: f64) -> bool {
+    pub fn try_take(&mut self, source: impl Into<SourceId>, now_s: f64) -> bool {
+        let source = source.into();
         let index = match self.find(source) {
             Some(i) => i,
             None => self.admit(source, now_s),
@@ -71,8 +89,8 @@ impl SourceLimits {
     }
 
     /// Whether `source` has a slot.
-    pub fn tracks(&self, source: IpAddr) -> bool {
-        self.find(source).is_some()
+    pub fn tracks(&self, source: impl Into<SourceId>) -> bool {
+        self.find(source.into()).is_some()
     }
 
     /// Sources evicted so far to make room for a new one.
@@ -80,14 +98,14 @@ impl SourceLimits {
         self.evictions
     }
 
-    fn find(&self, source: IpAddr) -> Option<usize> {
+    fn find(&self, source: SourceId) -> Option<usize> {
         self.slots
             .iter()
             .position(|s| s.is_some_and(|s| s.source == source))
     }
 
     /// Put `source` in a free slot, or in the least recently seen one's; returns the index.
-    fn admit(&mut self, source: IpAddr, now_s: f64) -> usize {
+    fn admit(&mut self, source: SourceId, now_s: f64) -> usize {
         let free = self.slots.iter().position(Option::is_none);
         let index = free.unwrap_or_else(|| {
             self.evictions = self.evictions.saturating_add(1);

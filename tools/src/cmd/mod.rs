@@ -5,6 +5,7 @@ pub mod bus;
 pub mod bus_load;
 pub mod decode;
 pub mod dump;
+pub mod fleet;
 pub mod ident;
 pub mod iface;
 pub mod mrj4;

@@ -312,6 +312,12 @@ impl ForkliftConfig {
         }
     }
 
+    /// The control lease timeout, s: the deadman timeout (a silent lease holder has been
+    /// stopped by the deadman when its lease expires).
+    pub fn lease_timeout_s(&self) -> f64 {
+        f64::from(self.operator.deadman_timeout_ms) * 1e-3
+    }
+
     /// The operator link key: inline `key`, or `key_file` (relative to the config's folder).
     pub fn link_key(&self) -> Result<LinkKey, KeyError> {
         match (&self.operator.key, &self.operator.key_file) {

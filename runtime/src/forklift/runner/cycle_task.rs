@@ -267,6 +267,7 @@ impl<B: CanBus, A: AnalogOut, E: EncoderIn> CycleTask<B, A, E> {
                 lateness_max_ns: self.window.max_ns(),
                 late_cycles: self.late_cycles,
                 events_dropped: self.events_dropped,
+                odometry: self.odometry,
             };
             self.window.clear();
             // A full queue means the status side is behind: this status is skipped.

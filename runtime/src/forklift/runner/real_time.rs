@@ -23,7 +23,7 @@ use super::{Composition, Devices, Ending, RunClock, RunError, RunOptions, RunRep
 use crate::forklift::bringup::{BringupClock, StationBringup, StationError};
 use crate::forklift::config::ForkliftConfig;
 use crate::forklift::slow_side::{SlowSideSetup, SlowSideThread};
-use crate::operator::{LinkCounts, LinkKey, OperatorGate, OperatorReceiver};
+use crate::operator::{LinkCounts, LinkKey, OperatorGate, OperatorInlet, OperatorReceiver};
 use crate::schedule::{MonotonicClock, OverrunPolicy, Schedule, TaskSpec};
 
 /// How long bring-up sleeps between polls of the bus while it waits for a drive (polling a
@@ -43,6 +43,11 @@ impl RealTime {
     /// Where the operator link listens (the real port when the config binds port 0).
     pub fn operator_socket(&self) -> SocketAddr {
         self.receiver.local_addr()
+    }
+
+    /// The operator link's gate and mailbox, for another transport (the fleet's Zenoh session).
+    pub fn operator_inlet(&self) -> Arc<OperatorInlet> {
+        self.receiver.inlet()
     }
 }
 
@@ -92,8 +97,12 @@ where
     ) -> Result<Self, RunError> {
         // The operator link first: a wrong key or a taken port fails before anything moves.
         let key = config.link_key()?;
-        let gate = OperatorGate::new(key.clone(), config.gate_settings());
-        let receiver = Arc::new(OperatorReceiver::spawn(&config.operator.bind, gate)?);
+        let gate = OperatorGate::new(key.clone(), config.gate_settings())
+            .with_lease_timeout_s(config.lease_timeout_s());
+        let receiver = Arc::new(OperatorReceiver::spawn_into(
+            &config.operator.bind,
+            OperatorInlet::new(gate),
+        )?);
         // The monitor hears bring-up too.
         let monitor = devices
             .monitor
@@ -126,6 +135,11 @@ where
     /// Where the operator link listens.
     pub fn operator_socket(&self) -> SocketAddr {
         self.clock.operator_socket()
+    }
+
+    /// The operator link's gate and mailbox (for the fleet's Zenoh transport).
+    pub fn operator_inlet(&self) -> Arc<OperatorInlet> {
+        self.clock.operator_inlet()
     }
 
     /// Run the cycle until the duration is over or the stop flag is set; `sink` gets the

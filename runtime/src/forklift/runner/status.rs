@@ -47,6 +47,8 @@ pub struct CycleStatus {
     pub late_cycles: u64,
     /// Events the cycle could not queue (the status side fell behind).
     pub events_dropped: u64,
+    /// The odometry so far (path and pose).
+    pub odometry: super::cycle_task::Odometry,
 }
 
 /// `x` with `decimals` decimals, or `-` when it is not a number (not measured yet).

@@ -11,7 +11,14 @@
 //!    whatever address they come from) and at most `seq_window` above it (one signed datagram
 //!    cannot lock the link); see `sequence` for the resynchronisation after a silence;
 //! 5. timestamp within the window around the receiver's clock;
-//! 6. per-source rate limit ([`SourceLimits`]): a token of the source address's own bucket.
+//! 6. the control lease ([`lease`]): while one operator holds it, another's command is
+//!    refused (its e-stop is acted on, as an e-stop only);
+//! 7. per-source rate limit ([`SourceLimits`]): a token of the source address's own bucket.
+//!
+//! The sequence is per operator ([`operators`]): a version 1 datagram is the anonymous
+//! operator 0, a version 2 datagram names its operator. The gate is transport-agnostic: the UDP
+//! receiver and the fleet's Zenoh subscriber call the same gate (through one
+//! [`OperatorInlet`](super::OperatorInlet)), a source being an address or a fleet operator id.
 //!
 //! The rate limit comes last so that only a datagram that would be acted on spends a token:
 //! junk, forgeries and replays (even replays sent from the operator's own, spoofed, address)
@@ -21,21 +28,29 @@
 //! client does not spend another's budget. A rate-limited datagram does not advance the
 //! sequence.
 //!
-//! Only a datagram passing all six is returned; nothing else is ever acted on. The gate does
+//! Only a datagram passing all seven is returned; nothing else is ever acted on. The gate does
 //! no I/O and allocates nothing.
 
+mod lease;
+mod operators;
 mod sequence;
 
 use core::fmt;
 use core::sync::atomic::{AtomicU64, Ordering};
-use std::net::IpAddr;
 
 use super::datagram::{
-    BODY_LEN, DATAGRAM_LEN, MalformedError, OperatorCommand, check_header, decode_body,
+    BODY_LEN, Commands, DATAGRAM_LEN, Envelope, LeaseRequest, MalformedError, OperatorCommand,
+    OperatorIntent, check_header, decode_body_as,
 };
 use super::key::LinkKey;
-use super::sources::SourceLimits;
-use sequence::{Refusal, Sequence, Verdict};
+use super::sources::{SourceId, SourceLimits};
+use lease::{Lease, LeaseVerdict};
+use operators::OperatorSequences;
+pub use operators::OPERATOR_SLOTS;
+use sequence::{Refusal, Verdict};
+
+/// The default control lease timeout, s (the built-in deadman timeout).
+pub const DEFAULT_LEASE_TIMEOUT_S: f64 = 0.5;
 
 /// The default `[operator] seq_window`: the largest forward jump of the sequence number from one
 /// accepted datagram to the next. The teleop client numbers its datagrams by its clock in µs, so
@@ -88,6 +103,13 @@ pub enum DropReason {
         /// Receiver clock minus the datagram's timestamp, µs (negative: from the future).
         age_us: i64,
     },
+    /// Another operator holds the control lease (and this is no e-stop).
+    LeaseHeld {
+        /// The datagram's operator.
+        operator: u16,
+        /// The lease holder.
+        holder: u16,
+    },
 }
 
 impl fmt::Display for DropReason {
@@ -106,6 +128,10 @@ impl fmt::Display for DropReason {
                 seq.saturating_sub(*last)
             ),
             DropReason::Stale { age_us } => write!(f, "stale: timestamp {age_us} us old"),
+            DropReason::LeaseHeld { operator, holder } => write!(
+                f,
+                "refused: operator {operator} does not hold the control lease (operator {holder} does)"
+            ),
         }
     }
 }
@@ -133,6 +159,8 @@ pub struct LinkCounts {
     /// Dropped by the kernel before the receiver saw them (the socket's receive buffer was
     /// full), as the kernel reported it with the newest datagram received (`SO_RXQ_OVFL`).
     pub kernel_dropped: u64,
+    /// Refused: another operator held the control lease.
+    pub lease_refused: u64,
 }
 
 impl LinkCounts {
@@ -145,13 +173,14 @@ impl LinkCounts {
             + self.seq_jump
             + self.stale
             + self.kernel_dropped
+            + self.lease_refused
     }
 }
 
 /// The link's counts, shared between the thread that checks datagrams and its readers
 /// (atomics: no lock).
 #[derive(Debug, Default)]
-pub struct SharedLinkCounts([AtomicU64; 9]);
+pub struct SharedLinkCounts([AtomicU64; 10]);
 
 impl SharedLinkCounts {
     /// Store `c`.
@@ -166,6 +195,7 @@ impl SharedLinkCounts {
             c.seq_jump,
             c.stale,
             c.kernel_dropped,
+            c.lease_refused,
         ];
         for (slot, v) in self.0.iter().zip(values) {
             slot.store(v, Ordering::Relaxed);
@@ -174,7 +204,7 @@ impl SharedLinkCounts {
 
     /// The counts stored last.
     pub fn load(&self) -> LinkCounts {
-        let [a, y, r, m, f, p, j, s, k] = &self.0;
+        let [a, y, r, m, f, p, j, s, k, l] = &self.0;
         LinkCounts {
             accepted: a.load(Ordering::Relaxed),
             resynced: y.load(Ordering::Relaxed),
@@ -185,18 +215,22 @@ impl SharedLinkCounts {
             seq_jump: j.load(Ordering::Relaxed),
             stale: s.load(Ordering::Relaxed),
             kernel_dropped: k.load(Ordering::Relaxed),
+            lease_refused: l.load(Ordering::Relaxed),
         }
     }
 }
 
-/// The receiver's state: key, sequence, per-source rate limits, counts.
+/// The receiver's state: key, sequences, lease, per-source rate limits, counts.
 #[derive(Debug, Clone)]
 pub struct OperatorGate {
     key: LinkKey,
+    fleet_key: Option<LinkKey>,
     settings: GateSettings,
-    sequence: Sequence,
+    sequences: OperatorSequences,
+    lease: Lease,
     sources: SourceLimits,
     counts: LinkCounts,
+    last_intent: OperatorIntent,
 }
 
 impl OperatorGate {
@@ -205,11 +239,45 @@ impl OperatorGate {
     pub fn new(key: LinkKey, settings: GateSettings) -> Self {
         Self {
             key,
+            fleet_key: None,
             settings,
-            sequence: Sequence::default(),
+            sequences: OperatorSequences::default(),
+            lease: Lease::new(DEFAULT_LEASE_TIMEOUT_S),
             sources: SourceLimits::new(settings.rate_hz, settings.burst),
             counts: LinkCounts::default(),
+            last_intent: OperatorIntent::default(),
         }
+    }
+
+    /// The gate with the control lease expiring `timeout_s` after its holder's last datagram
+    /// (the machine's deadman timeout).
+    pub fn with_lease_timeout_s(mut self, timeout_s: f64) -> Self {
+        self.lease = Lease::new(timeout_s);
+        self
+    }
+
+    /// The gate verifying datagrams of the fleet's Zenoh session ([`SourceId::Fleet`]) with
+    /// `key` (the key derived for this machine, see [`LinkKey::derive`]); without one every
+    /// fleet datagram is forged.
+    pub fn with_fleet_key(mut self, key: LinkKey) -> Self {
+        self.fleet_key = Some(key);
+        self
+    }
+
+    /// Set the fleet key (see [`Self::with_fleet_key`]).
+    pub fn set_fleet_key(&mut self, key: LinkKey) {
+        self.fleet_key = Some(key);
+    }
+
+    /// The operator holding the control lease at `now_s` (the monotonic clock of
+    /// [`Self::check`]), `None` when it is free.
+    pub fn lease_holder(&self, now_s: f64) -> Option<u16> {
+        self.lease.holder(now_s)
+    }
+
+    /// Leases that expired so far because their holder fell silent.
+    pub fn leases_expired(&self) -> u64 {
+        self.lease.expired()
     }
 
     /// The counts so far.
@@ -229,41 +297,68 @@ impl OperatorGate {
 
     /// Check one datagram from `source` received at `now_s` (monotonic, for the rate limit)
     /// and `now_unix_us` (wall clock, for the timestamp window). Counts the outcome.
+    ///
+    /// A non-holder's e-stop comes back as an e-stop only: no motion, no reset, no enable, the
+    /// lift target of the last accepted command.
     pub fn check(
         &mut self,
         datagram: &[u8],
-        source: IpAddr,
+        source: impl Into<SourceId>,
         now_s: f64,
         now_unix_us: u64,
     ) -> Result<OperatorCommand, DropReason> {
-        let result = self.check_uncounted(datagram, source, now_s, now_unix_us);
+        let result = self.check_uncounted(datagram, source.into(), now_s, now_unix_us);
         let c = &mut self.counts;
-        let slot = match result {
-            Ok((cmd, verdict)) => {
-                self.sequence.accept(cmd.seq, cmd.timestamp_us, verdict);
-                if verdict == Verdict::Resync {
-                    c.resynced = c.resynced.saturating_add(1);
-                }
-                &mut c.accepted
+        let result = result.map(|(cmd, envelope, verdict, lease)| {
+            let mut sequence = self.sequences.get(envelope.operator);
+            sequence.accept(cmd.seq, cmd.timestamp_us, verdict);
+            self.sequences.put(envelope.operator, sequence, now_s);
+            if verdict == Verdict::Resync {
+                c.resynced = c.resynced.saturating_add(1);
             }
+            match lease {
+                LeaseVerdict::Command => {
+                    self.lease.accept(envelope.operator, envelope.lease, now_s);
+                    self.last_intent = cmd.intent;
+                    cmd
+                }
+                LeaseVerdict::EstopOnly => OperatorCommand {
+                    intent: OperatorIntent {
+                        vx_m_s: 0.0,
+                        vy_m_s: 0.0,
+                        w_rad_s: 0.0,
+                        lift_target_mm: self.last_intent.lift_target_mm,
+                        commands: Commands {
+                            estop: true,
+                            reset: false,
+                            enable: false,
+                        },
+                    },
+                    ..cmd
+                },
+            }
+        });
+        let slot = match result {
+            Ok(_) => &mut c.accepted,
             Err(DropReason::RateLimited) => &mut c.rate_limited,
             Err(DropReason::Malformed(_)) => &mut c.malformed,
             Err(DropReason::Forged) => &mut c.forged,
             Err(DropReason::Replayed { .. }) => &mut c.replayed,
             Err(DropReason::SequenceJump { .. }) => &mut c.seq_jump,
             Err(DropReason::Stale { .. }) => &mut c.stale,
+            Err(DropReason::LeaseHeld { .. }) => &mut c.lease_refused,
         };
         *slot = slot.saturating_add(1);
-        result.map(|(cmd, _)| cmd)
+        result
     }
 
     fn check_uncounted(
         &mut self,
         datagram: &[u8],
-        source: IpAddr,
+        source: SourceId,
         now_s: f64,
         now_unix_us: u64,
-    ) -> Result<(OperatorCommand, Verdict), DropReason> {
+    ) -> Result<(OperatorCommand, Envelope, Verdict, LeaseVerdict), DropReason> {
         check_header(datagram).map_err(DropReason::Malformed)?;
         let (Some(body), Some(tag)) = (
             datagram.get(..BODY_LEN),
@@ -275,13 +370,18 @@ impl OperatorGate {
         };
         let mut body_bytes = [0u8; BODY_LEN];
         body_bytes.copy_from_slice(body);
-        if !self.key.verify(&body_bytes, tag) {
+        let key = match source {
+            SourceId::Fleet(_) => self.fleet_key.as_ref(),
+            SourceId::Ip(_) => Some(&self.key),
+        };
+        if !key.is_some_and(|k| k.verify(&body_bytes, tag)) {
             return Err(DropReason::Forged);
         }
-        let cmd = decode_body(&body_bytes).map_err(DropReason::Malformed)?;
+        let (cmd, envelope) = decode_body_as(&body_bytes).map_err(DropReason::Malformed)?;
         let s = &self.settings;
         let verdict = self
-            .sequence
+            .sequences
+            .get(envelope.operator)
             .check(
                 cmd.seq,
                 cmd.timestamp_us,
@@ -303,15 +403,20 @@ impl OperatorGate {
                 i64::try_from(age_us).unwrap_or(if age_us > 0 { i64::MAX } else { i64::MIN });
             return Err(DropReason::Stale { age_us });
         }
+        let operator = envelope.operator;
+        let lease = self
+            .lease
+            .judge(operator, cmd.intent.commands.estop, now_s)
+            .map_err(|holder| DropReason::LeaseHeld { operator, holder })?;
         if !self.sources.try_take(source, now_s) {
             return Err(DropReason::RateLimited);
         }
-        Ok((cmd, verdict))
+        Ok((cmd, envelope, verdict, lease))
     }
 
-    /// The last accepted sequence number.
+    /// The newest sequence number accepted of any operator.
     pub fn last_seq(&self) -> Option<u64> {
-        self.sequence.last()
+        self.sequences.last()
     }
 }
 

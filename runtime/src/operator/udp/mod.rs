@@ -1,4 +1,5 @@
-//! The UDP side of the operator link: a receiver thread feeding the [`Mailbox`], and the sender.
+//! The UDP side of the operator link: a receiver thread feeding an [`OperatorInlet`] (its gate
+//! and [`Mailbox`]), and the sender.
 //!
 //! The receiver runs beside the cycle on its own thread, taking datagrams in batches
 //! ([`batch`]: `recvmmsg`, a short receive queue, the kernel's drop count) with a short read
@@ -10,14 +11,17 @@ use std::net::{IpAddr, Ipv4Addr, SocketAddr, ToSocketAddrs, UdpSocket};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::thread::JoinHandle;
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 use thiserror::Error;
 
-use super::datagram::{OperatorCommand, OperatorIntent};
-use super::gate::{DropReason, LinkCounts, OperatorGate, SharedLinkCounts};
+use super::datagram::{LeaseRequest, OperatorCommand, OperatorIntent};
+use super::gate::{LinkCounts, OperatorGate};
+use super::inlet::OperatorInlet;
 use super::key::LinkKey;
 use super::mailbox::Mailbox;
+use super::signer::OperatorSigner;
+use super::sources::SourceId;
 use batch::BatchReceiver;
 
 /// How often the receiver thread wakes to check for shutdown.
@@ -67,15 +71,21 @@ pub fn unix_time_us() -> u64 {
 #[derive(Debug)]
 pub struct OperatorReceiver {
     local_addr: SocketAddr,
-    mailbox: Arc<Mailbox>,
-    counts: Arc<SharedLinkCounts>,
+    inlet: Arc<OperatorInlet>,
     stop: Arc<AtomicBool>,
     thread: Option<JoinHandle<()>>,
 }
 
 impl OperatorReceiver {
-    /// Bind `bind` (e.g. `0.0.0.0:7700`, port 0 for any) and start the receiver thread.
+    /// Bind `bind` (e.g. `0.0.0.0:7700`, port 0 for any) and start the receiver thread, with a
+    /// mailbox of its own.
     pub fn spawn(bind: &str, gate: OperatorGate) -> Result<Self, LinkError> {
+        Self::spawn_into(bind, OperatorInlet::new(gate))
+    }
+
+    /// Bind `bind` and start the receiver thread feeding `inlet` (shared with the machine's
+    /// other transports).
+    pub fn spawn_into(bind: &str, inlet: Arc<OperatorInlet>) -> Result<Self, LinkError> {
         let bind_err = |source| LinkError::Bind {
             addr: bind.to_string(),
             source,
@@ -101,21 +111,17 @@ impl OperatorReceiver {
                 "operator link {local_addr}: the kernel does not report its drops (SO_RXQ_OVFL)"
             );
         }
-        let mailbox = Arc::new(Mailbox::new());
-        let counts = Arc::new(SharedLinkCounts::default());
         let stop = Arc::new(AtomicBool::new(false));
         let thread = {
-            let (mailbox, counts, stop) =
-                (Arc::clone(&mailbox), Arc::clone(&counts), Arc::clone(&stop));
+            let (inlet, stop) = (Arc::clone(&inlet), Arc::clone(&stop));
             std::thread::Builder::new()
                 .name("operator-link".into())
-                .spawn(move || receive_loop(&socket, gate, &mailbox, &counts, &stop))
+                .spawn(move || receive_loop(&socket, &inlet, &stop))
                 .map_err(LinkError::Thread)?
         };
         Ok(Self {
             local_addr,
-            mailbox,
-            counts,
+            inlet,
             stop,
             thread: Some(thread),
         })
@@ -128,17 +134,22 @@ impl OperatorReceiver {
 
     /// The mailbox the cycle reads the newest valid command from.
     pub fn mailbox(&self) -> Arc<Mailbox> {
-        Arc::clone(&self.mailbox)
+        self.inlet.mailbox()
+    }
+
+    /// The inlet this receiver feeds (its gate and mailbox).
+    pub fn inlet(&self) -> Arc<OperatorInlet> {
+        Arc::clone(&self.inlet)
     }
 
     /// The newest valid command (shorthand for `mailbox().latest()`).
     pub fn latest(&self) -> Option<OperatorCommand> {
-        self.mailbox.latest()
+        self.inlet.mailbox().latest()
     }
 
-    /// Accepted and dropped datagrams so far.
+    /// Accepted and dropped datagrams so far (of every transport into its inlet).
     pub fn counts(&self) -> LinkCounts {
-        self.counts.load()
+        self.inlet.counts()
     }
 }
 
@@ -152,48 +163,26 @@ impl Drop for OperatorReceiver {
     }
 }
 
-fn receive_loop(
-    socket: &UdpSocket,
-    mut gate: OperatorGate,
-    mailbox: &Mailbox,
-    counts: &SharedLinkCounts,
-    stop: &AtomicBool,
-) {
-    let start = Instant::now();
+fn receive_loop(socket: &UdpSocket, inlet: &OperatorInlet, stop: &AtomicBool) {
     let mut batch = BatchReceiver::new();
     let mut next_kernel_drop_log = 1u64;
-    let mut resynced = 0u64;
     while !stop.load(Ordering::Relaxed) {
         // The clocks are read once per batch (all of it arrived within microseconds, far
         // below the timestamp window and the rate limit's resolution).
         let mut clock: Option<(f64, u64)> = None;
         let received = batch.receive(socket, |datagram, source| {
-            let (now_s, now_unix_us) =
-                *clock.get_or_insert_with(|| (start.elapsed().as_secs_f64(), unix_time_us()));
+            let (now_s, now_unix_us) = *clock.get_or_insert_with(|| (inlet.now_s(), unix_time_us()));
             // A datagram without an IP source cannot come from a UDP/IP socket; it is still
             // checked (and so counted), charged to one placeholder source.
             let source = source.unwrap_or(IpAddr::V4(Ipv4Addr::UNSPECIFIED));
-            match gate.check(datagram, source, now_s, now_unix_us) {
-                Ok(cmd) => {
-                    mailbox.publish(&cmd);
-                    if gate.counts().resynced != resynced {
-                        resynced = gate.counts().resynced;
-                        tracing::info!(
-                            seq = cmd.seq,
-                            %source,
-                            "operator link: sequence restarted after a silence longer than \
-                             operator.max_age_ms (a client restart)"
-                        );
-                    }
-                }
-                Err(reason) => log_drop(&reason, &gate.counts()),
-            }
+            // Drops are counted and logged by the inlet.
+            let _ = inlet.deliver(datagram, SourceId::Ip(source), now_s, now_unix_us);
         });
         if received.is_err() {
             continue; // timeout (shutdown check) or a transient error
         }
-        gate.note_kernel_drops(batch.kernel_drops());
-        let c = gate.counts();
+        inlet.note_kernel_drops(batch.kernel_drops());
+        let c = inlet.counts();
         // Sparsely, as the gate's drops: each time the count passes the next power of two.
         if c.kernel_dropped >= next_kernel_drop_log {
             next_kernel_drop_log = c.kernel_dropped.saturating_add(1).next_power_of_two();
@@ -202,16 +191,6 @@ fn receive_loop(
                 "operator link: the kernel dropped datagrams (receive buffer full)"
             );
         }
-        counts.store(&c);
-    }
-}
-
-/// Log drops sparsely (the 1st, 2nd, 4th, 8th ... of the gate's drops) so a flood cannot flood
-/// the log.
-fn log_drop(reason: &DropReason, counts: &LinkCounts) {
-    let dropped = counts.dropped() - counts.kernel_dropped;
-    if dropped.is_power_of_two() {
-        tracing::warn!(%reason, dropped, "operator datagram dropped");
     }
 }
 
@@ -220,12 +199,11 @@ fn log_drop(reason: &DropReason, counts: &LinkCounts) {
 pub struct OperatorSender {
     socket: UdpSocket,
     target: String,
-    key: LinkKey,
-    seq: u64,
+    signer: OperatorSigner,
 }
 
 impl OperatorSender {
-    /// A sender to `target` (`HOST:PORT`).
+    /// A sender to `target` (`HOST:PORT`), anonymous (version 1 datagrams).
     pub fn connect(target: &str, key: LinkKey) -> Result<Self, LinkError> {
         let connect_err = |source| LinkError::Connect {
             target: target.to_string(),
@@ -251,27 +229,25 @@ impl OperatorSender {
         Ok(Self {
             socket,
             target: target.to_string(),
-            key,
-            seq: 0,
+            signer: OperatorSigner::new(key, 0),
         })
     }
 
-    /// Sign and send one datagram; returns its sequence number.
-    ///
-    /// The sequence number is the current UNIX time in µs (or one above the previous one when
-    /// sent within the same µs), so a client restarted within the receiver's replay horizon
-    /// continues above the numbers already accepted, jumping by the length of its pause (within
-    /// `operator.seq_window`); after a longer pause the receiver resynchronises on it.
+    /// Sign as operator `operator` from now on (version 2 datagrams; 0: anonymous).
+    pub fn set_operator(&mut self, operator: u16) {
+        self.signer.set_operator(operator);
+    }
+
+    /// Sign and send one datagram; returns its sequence number (see [`OperatorSigner::sign`]).
     pub fn send(&mut self, intent: &OperatorIntent) -> Result<u64, LinkError> {
-        let now_us = unix_time_us();
-        self.seq = self.seq.saturating_add(1).max(now_us);
-        let cmd = OperatorCommand {
-            seq: self.seq,
-            timestamp_us: now_us,
-            intent: *intent,
-        };
-        self.send_raw(&self.key.seal(&cmd))?;
-        Ok(self.seq)
+        self.send_with(intent, LeaseRequest::None)
+    }
+
+    /// Sign and send one datagram asking `lease` of the control lease.
+    pub fn send_with(&mut self, intent: &OperatorIntent, lease: LeaseRequest) -> Result<u64, LinkError> {
+        let (seq, datagram) = self.signer.sign(intent, lease);
+        self.send_raw(&datagram)?;
+        Ok(seq)
     }
 
     /// Send raw bytes (tests and diagnostics: forged, replayed or malformed datagrams).

@@ -111,6 +111,9 @@ pub struct RunArgs {
     /// `[sim] seed`).
     #[arg(long, default_value_t = drivebus_runtime::twin::experiment::EVALUATION_SEED)]
     pub seed: u64,
+    /// The fleet: the machine on a Zenoh session (docs/fleet.md).
+    #[command(flatten)]
+    pub fleet: fleet::FleetArgs,
 }
 
 /// The default run length of the real-time simulated machine, s: one lift cycle of the
@@ -138,6 +141,11 @@ pub fn run(args: RunArgs) -> Result<(), ToolError> {
     // Before anything is brought up: a report folder that cannot be written fails now.
     if let Some(dir) = &args.report {
         report::probe_dir(dir)?;
+    }
+    if args.fleet.enabled() && (args.twin || args.sim_time) {
+        return Err(ToolError::Usage(
+            "--zenoh-*: the fleet runs on real time (the simulated machine or --config), not with --sim-time or --twin".into(),
+        ));
     }
     if args.twin {
         let d = duration_s(args.duration, Some(SIM_DURATION_S))?.unwrap_or(SIM_DURATION_S);
@@ -242,6 +250,8 @@ fn record_frames(args: &RunArgs, duration_s: Option<f64>) -> Option<usize> {
         .map(|_| (record_s * RECORD_FRAMES_PER_S) as usize)
 }
 
+/// The machine on its fleet (Zenoh).
+mod fleet;
 /// `drivebus run` and `drivebus run --config`: the runner on real time.
 mod real_time;
 /// The report: text, JSON and files, the same for every device run.

@@ -16,7 +16,7 @@ use drivebus_runtime::forklift::hardware::{self, HardwareOptions};
 use drivebus_runtime::forklift::plant::SimFaults;
 use drivebus_runtime::forklift::plant::real_time::{self as plant, PlantBus};
 use drivebus_runtime::forklift::runner::{
-    Devices, OPERATOR_RATE_HZ, RealTime, RunOptions, Runner, install_sigint,
+    Devices, OPERATOR_RATE_HZ, RealTime, RunOptions, RunSink, Runner, install_sigint,
 };
 use drivebus_runtime::schedule::RtSettings;
 
@@ -34,7 +34,7 @@ fn options(args: &RunArgs, duration_s: Option<f64>, mission: MissionArg) -> RunO
     RunOptions {
         duration: duration_s.map(Duration::from_secs_f64),
         stop: Arc::new(AtomicBool::new(false)),
-        status_hz: args.status_hz,
+        status_hz: super::fleet::status_hz(&args.fleet, args.status_hz),
         rt: RtSettings {
             fifo_priority: args.fifo_priority,
             lock_memory: args.lock_memory,
@@ -110,12 +110,14 @@ pub fn run_sim(args: &RunArgs, duration_s: Option<f64>) -> Result<(), ToolError>
         super::mission_name(mission),
         length(duration_s)
     );
+    let fleet = super::fleet::join(&args.fleet)?;
     let runner = start(
         &header,
         &config,
         devices,
         options(args, duration_s, mission),
     )?;
+    let sink = sink(args, fleet, &config, &runner)?;
     let addr = runner.operator_socket();
     let key_file = if mission == MissionArg::None {
         let path = demo_key_file(&config)?;
@@ -135,7 +137,7 @@ pub fn run_sim(args: &RunArgs, duration_s: Option<f64>) -> Result<(), ToolError>
         );
         None
     };
-    let result = runner.run(Box::new(StatusPrinter::new(args.status_hz)));
+    let result = runner.run(sink);
     if let Some(path) = key_file
         && let Some(dir) = path.parent()
     {
@@ -175,7 +177,9 @@ pub fn run_hardware(args: &RunArgs, path: &Path, duration_s: Option<f64>) -> Res
         length(duration_s)
     );
     let options = options(args, duration_s, MissionArg::None);
+    let fleet = super::fleet::join(&args.fleet)?;
     let runner = start(&header, &config, devices, options)?;
+    let sink = sink(args, fleet, &config, &runner)?;
     let key_source = match (&config.operator.key, &config.operator.key_file) {
         (Some(_), _) => format!("the inline key of {}", path.display()),
         (None, Some(file)) => format!("key file {}", file.display()),
@@ -186,10 +190,38 @@ pub fn run_hardware(args: &RunArgs, path: &Path, duration_s: Option<f64>) -> Res
         "operator link: listening on {addr}, key: {key_source}; drive it: drivebus teleop --target HOST:{} --key FILE",
         addr.port()
     );
-    let report = runner
-        .run(Box::new(StatusPrinter::new(args.status_hz)))
-        .map_err(failed)?;
+    let report = runner.run(sink).map_err(failed)?;
     finish(args, &header, &report)
+}
+
+/// The run's sink: the status line, published on the fleet too when the run joined one.
+fn sink<B, A, E>(
+    args: &RunArgs,
+    fleet: Option<drivebus_runtime::fleet::FleetMachine>,
+    config: &ForkliftConfig,
+    runner: &Runner<RealTime, B, A, E>,
+) -> Result<Box<dyn RunSink>, ToolError>
+where
+    B: CanBus + Send + 'static,
+    A: AnalogOut + 'static,
+    E: EncoderIn + 'static,
+{
+    let printer: Box<dyn RunSink> = Box::new(StatusPrinter::new(super::fleet::status_hz(
+        &args.fleet,
+        args.status_hz,
+    )));
+    match fleet {
+        None => Ok(printer),
+        Some(machine) => super::fleet::attach(
+            machine,
+            &args.fleet,
+            config,
+            runner.bringup(),
+            runner.operator_inlet(),
+            &config.link_key().map_err(failed)?,
+            printer,
+        ),
+    }
 }
 
 /// Say what runs, install the Ctrl-C handler, bring the machine up and print what came up.

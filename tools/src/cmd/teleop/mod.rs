@@ -5,6 +5,7 @@
 //! velocity and lift target in steps (terminals report presses, not releases).
 
 mod keymap;
+mod link;
 mod screen;
 mod script;
 mod state;
@@ -14,25 +15,38 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use clap::Args;
-use drivebus_runtime::operator::{LinkError, LinkKey, OperatorSender};
+use drivebus_runtime::operator::LinkKey;
 
 use crate::error::ToolError;
 
 use keymap::{Key, action_for};
+use link::{Link, refused};
 use script::{ScriptStep, parse_script};
 use state::{Flow, Steps, TeleopState};
 
 /// Arguments of `drivebus teleop`.
 #[derive(Debug, Args)]
 #[command(
-    after_help = "Example:\n  drivebus teleop --target 192.168.1.50:7700 --key ~/.config/drivebus/operator.key\n\n\
+    after_help = "Example:\n  drivebus teleop --target 192.168.1.50:7700 --key ~/.config/drivebus/operator.key\n  \
+drivebus teleop --zenoh tcp/192.168.1.10:7447 --machine fork-1 --operator 7 --key operator.key\n\n\
 Keys: W/Up A/Left S/Down D/Right move in steps, Z/C turn, X halt, R/F lift up/down,\n\
 Space e-stop (latched), Enter reset + enable, Q quit."
 )]
 pub struct TeleopArgs {
-    /// The machine's operator link, HOST:PORT.
-    #[arg(long)]
-    pub target: String,
+    /// The machine's operator link, HOST:PORT (UDP).
+    #[arg(long, required_unless_present = "machine", conflicts_with = "machine")]
+    pub target: Option<String>,
+    /// Over the fleet: the machine's id (with --zenoh ENDPOINT); the client takes the
+    /// machine's control lease and shows its status.
+    #[arg(long, requires = "zenoh_connect")]
+    pub machine: Option<String>,
+    /// The fleet's endpoint and name (with --machine).
+    #[command(flatten)]
+    pub fleet: crate::cmd::fleet::ConnectArgs,
+    /// This operator's id, named in every datagram (version 2); 0 = anonymous (version 1,
+    /// UDP only). Over the fleet the lease is held under this id.
+    #[arg(long, default_value_t = 0)]
+    pub operator: u16,
     /// The pre-shared key file (64 hex digits, mode 0600).
     #[arg(long)]
     pub key: PathBuf,
@@ -89,12 +103,22 @@ pub fn run(args: TeleopArgs) -> Result<(), ToolError> {
         )));
     }
     let key = LinkKey::load_file(&args.key)?;
-    let sender = OperatorSender::connect(&args.target, key)?;
+    let (link, target) = match (&args.target, &args.machine) {
+        (Some(target), _) => (Link::udp(target, key, args.operator)?, target.clone()),
+        (None, Some(machine)) => {
+            let operator = if args.operator == 0 { 1 } else { args.operator };
+            let link = Link::fleet(&args.fleet, machine, &key, operator)?;
+            (link, format!("{machine} over the fleet {} (operator {operator})", args.fleet.fleet))
+        }
+        (None, None) => {
+            return Err(ToolError::Usage("give --target HOST:PORT or --zenoh ENDPOINT --machine ID".into()));
+        }
+    };
     let period = Duration::from_secs_f64(1.0 / rate_hz);
     let state = TeleopState::new(steps, 0.0);
     let mut client = Client {
-        sender,
-        target: args.target.clone(),
+        link,
+        target,
         state,
         period,
         next: Instant::now(),
@@ -133,7 +157,7 @@ fn unreachable(target: &str, refused: u64, sent: u64) -> ToolError {
 
 /// The sender, the state and the send clock.
 struct Client {
-    sender: OperatorSender,
+    link: Link,
     target: String,
     state: TeleopState,
     period: Duration,
@@ -154,8 +178,23 @@ impl Client {
     /// Send the current intent. A connected UDP socket reports an ICMP port unreachable of an
     /// earlier datagram as `ECONNREFUSED` on a later send: that is counted as a refusal.
     fn send_now(&mut self) {
+        self.send_intent(false);
+    }
+
+    /// Send the current intent as the last datagram (over the fleet: releasing the lease).
+    fn send_last(&mut self) {
+        self.send_intent(true);
+    }
+
+    fn send_intent(&mut self, last: bool) {
         let intent = self.state.next_intent();
-        match self.sender.send(&intent) {
+        let sent = if last {
+            self.link.send_last(&intent)
+        } else {
+            self.link.send(&intent)
+        };
+        self.state.machine_status = self.link.machine_status();
+        match sent {
             Ok(seq) => {
                 self.state.sent += 1;
                 self.state.sent_since_refusal += 1;
@@ -174,11 +213,7 @@ impl Client {
 
     /// A refusal still pending on the socket (for the last datagram sent).
     fn note_pending_refusal(&mut self) {
-        if self
-            .sender
-            .take_error()
-            .is_some_and(|e| e.kind() == std::io::ErrorKind::ConnectionRefused)
-        {
+        if self.link.take_refusal() {
             self.state.refused += 1;
             self.state.sent_since_refusal = 0;
         }
@@ -190,10 +225,11 @@ impl Client {
             match *step {
                 ScriptStep::Press(key) => {
                     let flow = action_for(key).map_or(Flow::Continue, |a| self.state.apply(a));
-                    self.tick();
                     if flow == Flow::Quit {
+                        self.send_last();
                         break;
                     }
+                    self.tick();
                 }
                 ScriptStep::Wait(n) => {
                     for _ in 0..n {
@@ -257,7 +293,7 @@ impl Client {
                     && let Some(action) = from_crossterm(k).and_then(action_for)
                     && self.state.apply(action) == Flow::Quit
                 {
-                    self.send_now(); // a last datagram at standstill
+                    self.send_last(); // a last datagram at standstill
                     return Ok(());
                 }
                 draw(&mut out, &self.state, target).map_err(term_err)?;
@@ -271,11 +307,6 @@ impl Client {
             }
         }
     }
-}
-
-/// Whether a send failed because the target refused it (ICMP port unreachable).
-fn refused(e: &LinkError) -> bool {
-    matches!(e, LinkError::Send { source, .. } if source.kind() == std::io::ErrorKind::ConnectionRefused)
 }
 
 /// The client's key from a crossterm key event.

@@ -20,7 +20,11 @@ pub fn render(state: &TeleopState, target: &str) -> Vec<String> {
         Some(e) => format!("SEND FAILED: {e}"),
         None => format!("ok, {} datagrams, last seq {}", state.sent, state.last_seq),
     };
-    vec![
+    let machine = state
+        .machine_status
+        .clone()
+        .map(|m| format!("machine: {m}"));
+    let mut lines = vec![
         format!("drivebus teleop -> {target}"),
         format!("state : {mode}"),
         format!(
@@ -30,7 +34,9 @@ pub fn render(state: &TeleopState, target: &str) -> Vec<String> {
         format!("lift  : target {:.1} mm", state.lift_mm),
         format!("link  : {link}"),
         format!("keys  : {BINDINGS}"),
-    ]
+    ];
+    lines.extend(machine);
+    lines
 }
 
 /// One line summarising the state (script mode, logs).

@@ -62,6 +62,8 @@ pub struct TeleopState {
     /// Datagrams sent since the last refusal (a refusal shows up on the send after the one
     /// refused, so while nothing listens every other send fails).
     pub sent_since_refusal: u64,
+    /// The machine's last status, as a line (over the fleet).
+    pub machine_status: Option<String>,
 }
 
 fn step(v: f64, by: f64, limit: f64) -> f64 {
@@ -86,6 +88,7 @@ impl TeleopState {
             last_error: None,
             refused: 0,
             sent_since_refusal: 0,
+            machine_status: None,
         }
     }
 

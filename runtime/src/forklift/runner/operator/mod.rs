@@ -16,7 +16,7 @@ pub use udp_client::MissionOperator;
 
 use crate::operator::{
     Commands, DropReason, GateSettings, LinkCounts, LinkKey, Mailbox, OperatorCommand,
-    OperatorGate, OperatorIntent, SharedLinkCounts,
+    OperatorGate, OperatorInlet, OperatorIntent, SharedLinkCounts, SourceId,
 };
 
 /// The teleop client's send rate, Hz (the missions send at it too).
@@ -100,9 +100,7 @@ pub fn drive_and_lift(t_s: f64) -> Option<OperatorIntent> {
 #[derive(Debug)]
 pub struct InProcessLink {
     key: LinkKey,
-    gate: OperatorGate,
-    mailbox: Arc<Mailbox>,
-    counts: Arc<SharedLinkCounts>,
+    inlet: Arc<OperatorInlet>,
     seq: u64,
 }
 
@@ -110,27 +108,25 @@ impl InProcessLink {
     /// A link with `key` and the gate's `settings`.
     pub fn new(key: LinkKey, settings: GateSettings) -> Self {
         Self {
-            gate: OperatorGate::new(key.clone(), settings),
+            inlet: OperatorInlet::new(OperatorGate::new(key.clone(), settings)),
             key,
-            mailbox: Arc::new(Mailbox::new()),
-            counts: Arc::new(SharedLinkCounts::default()),
             seq: 0,
         }
     }
 
     /// The mailbox the machine reads.
     pub fn mailbox(&self) -> Arc<Mailbox> {
-        Arc::clone(&self.mailbox)
+        self.inlet.mailbox()
     }
 
     /// The counts, shareable.
     pub fn shared_counts(&self) -> Arc<SharedLinkCounts> {
-        Arc::clone(&self.counts)
+        self.inlet.shared_counts()
     }
 
     /// The gate's counts.
     pub fn counts(&self) -> LinkCounts {
-        self.gate.counts()
+        self.inlet.counts()
     }
 
     /// Sign `intent` with the next sequence number, stamped `now_s`, and pass it through the
@@ -149,11 +145,9 @@ impl InProcessLink {
     /// Pass raw bytes through the gate at `now_s` (a forged, replayed or malformed datagram,
     /// as a test sends it).
     pub fn datagram(&mut self, bytes: &[u8], now_s: f64) -> Result<(), DropReason> {
-        let result = self
-            .gate
-            .check(bytes, IN_PROCESS_SOURCE, now_s, sim_us(now_s));
-        self.counts.store(&self.gate.counts());
-        result.map(|cmd| self.mailbox.publish(&cmd))
+        self.inlet
+            .deliver(bytes, SourceId::Ip(IN_PROCESS_SOURCE), now_s, sim_us(now_s))
+            .map(|_| ())
     }
 }
 
