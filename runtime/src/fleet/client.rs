@@ -80,7 +80,8 @@ impl std::fmt::Debug for FleetClient {
 }
 
 impl FleetClient {
-    /// Open a session on `fleet` and wait up to `link_wait` for a peer or router.
+    /// Open a session on `fleet` and wait up to `link_wait` for a peer or router (a Zenoh
+    /// client when `settings.client`, see [`SessionSettings::client`]).
     pub fn open(fleet: &str, settings: &SessionSettings, link_wait: Duration) -> Result<Self, FleetError> {
         names::check_name("fleet", fleet)?;
         let session = settings.open()?;

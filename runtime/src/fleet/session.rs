@@ -16,6 +16,9 @@ pub struct SessionSettings {
     pub listen: Vec<String>,
     /// A Zenoh config file (Zenoh's own JSON5 format); `connect` and `listen` are added to it.
     pub config_file: Option<PathBuf>,
+    /// Open a Zenoh client (a control-room tool: everything goes through the router or peer it
+    /// connects to) instead of a peer (a machine). A config file's mode wins.
+    pub client: bool,
 }
 
 fn setting(config: &mut Config, key: &str, value: String) -> Result<(), FleetError> {
@@ -51,6 +54,9 @@ impl SessionSettings {
                 // Only what is asked: no multicast discovery, no listener on every interface.
                 setting(&mut c, "scouting/multicast/enabled", "false".into())?;
                 setting(&mut c, "listen/endpoints", "[]".into())?;
+                if self.client {
+                    setting(&mut c, "mode", "\"client\"".into())?;
+                }
                 c
             }
         };

@@ -34,6 +34,7 @@ impl ConnectArgs {
             connect: self.zenoh_connect.clone(),
             listen: Vec::new(),
             config_file: self.zenoh_config.clone(),
+            client: true,
         };
         FleetClient::open(&self.fleet, &settings, super::LINK_WAIT).map_err(super::tool_error)
     }

@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 use std::sync::{Arc, PoisonError};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use clap::Args;
 use drivebus_runtime::fleet::StatusSample;
@@ -14,8 +14,8 @@ use super::ls::{Latest, wait_for_all};
 use crate::cmd::output::emit;
 use crate::error::ToolError;
 
-/// E-stop datagrams sent to each machine (a few: the deadman keeps it stopped anyway).
-const ESTOPS_SENT: u32 = 3;
+/// How often the e-stop is sent again to a machine that has not reported it yet.
+const RESEND: Duration = Duration::from_millis(100);
 
 /// Arguments of `drivebus fleet estop`.
 #[derive(Debug, Args)]
@@ -63,8 +63,13 @@ pub fn run(args: &EstopArgs) -> Result<(), ToolError> {
         let stopped = Arc::clone(&stopped);
         client
             .watch_status(None, move |sample| {
+                // Stopped by the e-stop; or disabled, which drives nothing (the machine records
+                // an e-stop as a stop only while it runs: disabled, it refuses to enable while
+                // the e-stop is held).
                 if let StatusSample::Status(s) = sample
-                    && s.stop_reason.as_deref() == Some("estop_command")
+                    && (s.stop_reason.as_deref() == Some("estop_command")
+                        || s.safety == "disabled"
+                        || s.safety == "estop")
                 {
                     let (lock, cv) = &*stopped;
                     lock.lock()
@@ -82,23 +87,41 @@ pub fn run(args: &EstopArgs) -> Result<(), ToolError> {
         },
         ..OperatorIntent::default()
     };
-    for m in &targets {
-        let mut commander = client
-            .commander(m, &key, args.operator)
-            .map_err(super::tool_error)?;
-        for _ in 0..ESTOPS_SENT {
-            commander
-                .send(&estop, LeaseRequest::None)
+    let mut commanders = targets
+        .iter()
+        .map(|m| client.commander(m, &key, args.operator))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(super::tool_error)?;
+    // Sent until each machine's status reports the stop (a publisher just declared may not
+    // have met the machine's subscriber yet), within --confirm-ms.
+    let deadline = Instant::now() + Duration::from_millis(args.confirm_ms);
+    loop {
+        let confirmed = stopped.0.lock().unwrap_or_else(PoisonError::into_inner).clone();
+        let pending: Vec<_> = commanders
+            .iter_mut()
+            .filter(|c| !confirmed.contains_key(c.keys().machine()))
+            .collect();
+        if pending.is_empty() || Instant::now() >= deadline {
+            break;
+        }
+        for c in pending {
+            c.send(&estop, LeaseRequest::None)
                 .map_err(super::tool_error)?;
         }
+        wait_for_all(&stopped, &targets, RESEND.min(deadline.saturating_duration_since(Instant::now())));
     }
-    wait_for_all(&stopped, &targets, Duration::from_millis(args.confirm_ms));
     let map = stopped.0.lock().unwrap_or_else(PoisonError::into_inner).clone();
     let mut text = String::new();
     let mut missing = Vec::new();
     for m in &targets {
         match map.get(m) {
-            Some(s) => text.push_str(&format!("{m}: e-stopped ({})\n", s.safety)),
+            Some(s) if s.stop_reason.as_deref() == Some("estop_command") => {
+                text.push_str(&format!("{m}: e-stopped ({})\n", s.safety));
+            }
+            Some(s) => text.push_str(&format!(
+                "{m}: e-stop sent; the machine is {} (not driving)\n",
+                s.safety
+            )),
             None => {
                 text.push_str(&format!("{m}: e-stop sent, not confirmed within {} ms\n", args.confirm_ms));
                 missing.push(m.clone());

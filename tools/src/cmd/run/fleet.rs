@@ -47,6 +47,7 @@ impl FleetArgs {
             connect: self.zenoh_connect.clone(),
             listen: self.zenoh_listen.clone(),
             config_file: self.zenoh_config.clone(),
+            client: false,
         }
     }
 
