@@ -11,10 +11,9 @@ use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 use cli_support::{Killed, drivebus, lines_of, next_line, stall_proof_sim_config};
-use drivebus_runtime::fleet::{FleetClient, FleetStatus, SessionSettings, StatusSample};
+use drivebus_runtime::fleet::{FleetClient, FleetStatus, SessionMode, SessionSettings, StatusSample};
 use drivebus_runtime::operator::{
-    Commands, LeaseRequest, LinkKey, OperatorCommand, OperatorIntent, OperatorSender,
-    unix_time_us,
+    Commands, LeaseRequest, LinkKey, OperatorCommand, OperatorIntent, OperatorSender, unix_time_us,
 };
 
 /// One test at a time: each runs real-time machines, and two cores shared by several would
@@ -22,7 +21,9 @@ use drivebus_runtime::operator::{
 static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 fn serial() -> std::sync::MutexGuard<'static, ()> {
-    SERIAL.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+    SERIAL
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
 }
 
 /// Longest a test waits for one condition on the machines' statuses.
@@ -53,7 +54,15 @@ fn machine(id: &str, flags: &[&str]) -> Machine {
     let sim = stall_proof_sim_config(&format!("fleet_{id}"), "");
     let mut child = Killed(
         drivebus()
-            .args(["run", "--sim-config", &sim, "--mission", "none", "--duration", "300"])
+            .args([
+                "run",
+                "--sim-config",
+                &sim,
+                "--mission",
+                "none",
+                "--duration",
+                "300",
+            ])
             .args(["--machine", id])
             .args(flags)
             .stdout(Stdio::null())
@@ -66,7 +75,10 @@ fn machine(id: &str, flags: &[&str]) -> Machine {
     while !(fleet_ready && udp.is_some()) {
         let line = next_line(&stderr, &format!("machine {id} starting"));
         fleet_ready |= line.starts_with("fleet: status at");
-        if let Some(rest) = line.trim().strip_prefix("drive it: drivebus teleop --target ") {
+        if let Some(rest) = line
+            .trim()
+            .strip_prefix("drive it: drivebus teleop --target ")
+        {
             let (target, key) = rest.split_once(" --key ").expect("--key");
             udp = Some((target.to_owned(), key.to_owned()));
         }
@@ -92,10 +104,16 @@ impl Machine {
 }
 
 /// A client on `port` and a channel of the statuses of every machine of the fleet.
-fn client(port: u16) -> (FleetClient, mpsc::Receiver<StatusSample>, drivebus_runtime::fleet::Subscription) {
+fn client(
+    port: u16,
+) -> (
+    FleetClient,
+    mpsc::Receiver<StatusSample>,
+    drivebus_runtime::fleet::Subscription,
+) {
     let settings = SessionSettings {
         connect: vec![endpoint(port)],
-        client: true,
+        mode: SessionMode::Client,
         ..SessionSettings::default()
     };
     let client = FleetClient::open("default", &settings, Duration::from_secs(10)).expect("client");
@@ -120,7 +138,10 @@ fn status_until(
     let mut last = None;
     loop {
         let left = deadline.saturating_duration_since(Instant::now());
-        assert!(!left.is_zero(), "{what}: not within {BOUND:?}; last status {last:#?}");
+        assert!(
+            !left.is_zero(),
+            "{what}: not within {BOUND:?}; last status {last:#?}"
+        );
         between();
         if let Ok(StatusSample::Status(s)) = rx.recv_timeout(left.min(Duration::from_millis(50)))
             && s.machine == machine
@@ -170,7 +191,10 @@ fn commands_over_zenoh_share_the_udp_gate_and_the_control_lease_arbitrates() {
     let (client, rx, _sub) = client(port);
     status_until(&rx, "m1", "a first status", |_| true, || {});
     assert_eq!(client.machines().expect("ls"), vec!["m1".to_owned()]);
-    let info = client.info("m1").expect("info query").expect("info answers");
+    let info = client
+        .info("m1")
+        .expect("info query")
+        .expect("info answers");
     assert_eq!(info["machine"], "m1");
     assert_eq!(info["pid"], m.child.0.id());
     assert!(info["bringup"]["ok"].as_bool().unwrap_or(false), "{info}");
@@ -179,53 +203,109 @@ fn commands_over_zenoh_share_the_udp_gate_and_the_control_lease_arbitrates() {
     let mut op7 = client.commander("m1", &key, 7).expect("op 7");
     let mut op8 = client.commander("m1", &key, 8).expect("op 8");
     // Take: operator 7 enables the machine and holds the lease.
-    let s = status_until(&rx, "m1", "operator 7 holds the lease and drives", |s| {
-        s.operator == Some(7) && s.safety == "running"
-    }, || {
-        op7.send(&intent(0.0, ENABLE), LeaseRequest::Take).expect("send");
-    });
+    let s = status_until(
+        &rx,
+        "m1",
+        "operator 7 holds the lease and drives",
+        |s| s.operator == Some(7) && s.safety == "running",
+        || {
+            op7.send(&intent(0.0, ENABLE), LeaseRequest::Take)
+                .expect("send");
+        },
+    );
     assert_eq!(s.operator_link.forged, 0, "{s:#?}");
     // Two operators contending: operator 8's commands and its take are refused and counted.
     let before = s.operator_link.lease_refused;
-    let s = status_until(&rx, "m1", "operator 8 refused", |s| s.operator_link.lease_refused >= before + 10, || {
-        op7.send(&intent(0.1, DRIVE), LeaseRequest::None).expect("send");
-        op8.send(&intent(-0.3, DRIVE), LeaseRequest::None).expect("send");
-        op8.send(&intent(-0.3, DRIVE), LeaseRequest::Take).expect("send");
-    });
+    let s = status_until(
+        &rx,
+        "m1",
+        "operator 8 refused",
+        |s| s.operator_link.lease_refused >= before + 10,
+        || {
+            op7.send(&intent(0.1, DRIVE), LeaseRequest::None)
+                .expect("send");
+            op8.send(&intent(-0.3, DRIVE), LeaseRequest::None)
+                .expect("send");
+            op8.send(&intent(-0.3, DRIVE), LeaseRequest::Take)
+                .expect("send");
+        },
+    );
     assert_eq!(s.operator, Some(7), "the holder keeps it");
     assert_eq!(s.safety, "running");
     // The anonymous UDP operator is refused the same way: one gate, one count.
     let mut udp = OperatorSender::connect(&m.udp_target, key.clone()).expect("udp");
     let before = s.operator_link.lease_refused;
-    let s = status_until(&rx, "m1", "the UDP operator refused", |s| s.operator_link.lease_refused >= before + 5, || {
-        op7.send(&intent(0.1, DRIVE), LeaseRequest::None).expect("send");
-        udp.send(&intent(0.2, DRIVE)).expect("udp send");
-    });
+    let s = status_until(
+        &rx,
+        "m1",
+        "the UDP operator refused",
+        |s| s.operator_link.lease_refused >= before + 5,
+        || {
+            op7.send(&intent(0.1, DRIVE), LeaseRequest::None)
+                .expect("send");
+            udp.send(&intent(0.2, DRIVE)).expect("udp send");
+        },
+    );
     assert_eq!(s.operator, Some(7));
     // Release: the lease is free.
-    let s = status_until(&rx, "m1", "operator 7 released", |s| s.operator.is_none(), || {
-        op7.send(&intent(0.0, DRIVE), LeaseRequest::Release).expect("send");
-    });
+    let s = status_until(
+        &rx,
+        "m1",
+        "operator 7 released",
+        |s| s.operator.is_none(),
+        || {
+            op7.send(&intent(0.0, DRIVE), LeaseRequest::Release)
+                .expect("send");
+        },
+    );
     assert_eq!(s.safety, "running", "a release is no stop");
     // Expiry: operator 8 takes it and falls silent; the deadman stops the machine and the
     // lease expires (the stall-proof config's 2 s deadman).
-    status_until(&rx, "m1", "operator 8 holds the lease", |s| s.operator == Some(8), || {
-        op8.send(&intent(0.0, DRIVE), LeaseRequest::Take).expect("send");
-    });
-    let s = status_until(&rx, "m1", "operator 8's lease expired", |s| s.operator.is_none(), || {});
+    status_until(
+        &rx,
+        "m1",
+        "operator 8 holds the lease",
+        |s| s.operator == Some(8),
+        || {
+            op8.send(&intent(0.0, DRIVE), LeaseRequest::Take)
+                .expect("send");
+        },
+    );
+    let s = status_until(
+        &rx,
+        "m1",
+        "operator 8's lease expired",
+        |s| s.operator.is_none(),
+        || {},
+    );
     assert_eq!(s.stop_reason.as_deref(), Some("operator_silent"), "{s:#?}");
     // E-stop by a non-holder: operator 8 takes the lease and drives (reset, then a rising
     // enable), operator 7's e-stop stops it.
     let mut n = 0u32;
-    status_until(&rx, "m1", "operator 8 drives again", |s| s.operator == Some(8) && s.safety == "running", || {
-        n += 1;
-        let commands = if n % 10 < 5 { RESET } else { DRIVE };
-        op8.send(&intent(0.0, commands), LeaseRequest::Take).expect("send");
-    });
-    let s = status_until(&rx, "m1", "operator 7's e-stop honoured", |s| s.stop_reason.as_deref() == Some("estop_command"), || {
-        op8.send(&intent(0.0, DRIVE), LeaseRequest::None).expect("send");
-        op7.send(&intent(0.0, ESTOP), LeaseRequest::None).expect("send");
-    });
+    status_until(
+        &rx,
+        "m1",
+        "operator 8 drives again",
+        |s| s.operator == Some(8) && s.safety == "running",
+        || {
+            n += 1;
+            let commands = if n % 10 < 5 { RESET } else { DRIVE };
+            op8.send(&intent(0.0, commands), LeaseRequest::Take)
+                .expect("send");
+        },
+    );
+    let s = status_until(
+        &rx,
+        "m1",
+        "operator 7's e-stop honoured",
+        |s| s.stop_reason.as_deref() == Some("estop_command"),
+        || {
+            op8.send(&intent(0.0, DRIVE), LeaseRequest::None)
+                .expect("send");
+            op7.send(&intent(0.0, ESTOP), LeaseRequest::None)
+                .expect("send");
+        },
+    );
     assert_eq!(s.operator, Some(8), "an e-stop takes no lease");
     assert_eq!(s.operator_link.forged, 0);
     assert_eq!(s.operator_link.malformed, 0);
@@ -246,7 +326,8 @@ fn bad_input_is_counted_and_never_stops_a_machine_that_did_not_ask() {
     op.send_raw(&[0u8; 10]).expect("short");
     op.send_raw(&vec![0x5A; 1 << 20]).expect("huge");
     let mut other = client.commander("m2", &key, 3).expect("m2 commander");
-    op.send_raw(&other.sign(&intent(0.5, ENABLE), LeaseRequest::Take)).expect("for m2");
+    op.send_raw(&other.sign(&intent(0.5, ENABLE), LeaseRequest::Take))
+        .expect("for m2");
     let udp_signed = key.seal(&OperatorCommand {
         seq: unix_time_us(),
         timestamp_us: unix_time_us(),
@@ -260,15 +341,30 @@ fn bad_input_is_counted_and_never_stops_a_machine_that_did_not_ask() {
         junk[8..12].copy_from_slice(&i.to_le_bytes());
         op.send_raw(&junk).expect("flood");
     }
-    let s = status_until(&rx, "m1", "every bad datagram counted", |s| {
-        let c = s.operator_link;
-        c.malformed >= s0.operator_link.malformed + 2 && c.forged >= s0.operator_link.forged + 2002
-    }, || {});
+    let s = status_until(
+        &rx,
+        "m1",
+        "every bad datagram counted",
+        |s| {
+            let c = s.operator_link;
+            c.malformed >= s0.operator_link.malformed + 2
+                && c.forged >= s0.operator_link.forged + 2002
+        },
+        || {},
+    );
     assert_eq!(s.operator_link.accepted, 0, "{s:#?}");
     assert_eq!(s.stop_reason, None, "{s:#?}");
     // Wrong JSON and a wrong machine on the status keys: a watcher shows and counts them.
     let watch = drivebus()
-        .args(["fleet", "watch", "--zenoh", &endpoint(port), "--json", "--count", "3"])
+        .args([
+            "fleet",
+            "watch",
+            "--zenoh",
+            &endpoint(port),
+            "--json",
+            "--count",
+            "3",
+        ])
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -279,17 +375,25 @@ fn bad_input_is_counted_and_never_stops_a_machine_that_did_not_ask() {
     let deadline = Instant::now() + BOUND;
     let mut ignored = Vec::new();
     while ignored.len() < 2 {
-        assert!(Instant::now() < deadline, "fleet watch did not report the bad payloads: {ignored:?}");
+        assert!(
+            Instant::now() < deadline,
+            "fleet watch did not report the bad payloads: {ignored:?}"
+        );
         use zenoh_put::put;
         put(publisher, "drivebus/default/m9/status", b"{not json");
-        put(publisher, "drivebus/default/m9/status", s.clone().renamed("m8").as_bytes());
+        put(
+            publisher,
+            "drivebus/default/m9/status",
+            s.clone().renamed("m8").as_bytes(),
+        );
         if let Ok(line) = watch_err.recv_timeout(Duration::from_millis(100))
             && line.contains("ignored a payload on drivebus/default/m9/status")
         {
             ignored.push(line);
         }
     }
-    let out = std::io::read_to_string(watch.0.stdout.take().expect("stdout")).expect("watch stdout");
+    let out =
+        std::io::read_to_string(watch.0.stdout.take().expect("stdout")).expect("watch stdout");
     assert_eq!(out.lines().count(), 3, "{out}");
     for line in out.lines() {
         let v: serde_json::Value = serde_json::from_str(line).expect("JSON");
@@ -298,7 +402,15 @@ fn bad_input_is_counted_and_never_stops_a_machine_that_did_not_ask() {
     }
     // A second machine of the same id refuses to start, naming the first.
     let dup = drivebus()
-        .args(["run", "--mission", "none", "--duration", "5", "--machine", "m1"])
+        .args([
+            "run",
+            "--mission",
+            "none",
+            "--duration",
+            "5",
+            "--machine",
+            "m1",
+        ])
         .args(["--zenoh-connect", &endpoint(port)])
         .output()
         .expect("second m1");
@@ -312,7 +424,13 @@ fn bad_input_is_counted_and_never_stops_a_machine_that_did_not_ask() {
         .expect("bad id");
     cli_support::assert_one_error_line(&bad, &["machine \"fork/1\"", "'/'"]);
     // Still running, never stopped.
-    let s = status_until(&rx, "m1", "m1 still publishing", |s| s.t_s > s0.t_s + 1.0, || {});
+    let s = status_until(
+        &rx,
+        "m1",
+        "m1 still publishing",
+        |s| s.t_s > s0.t_s + 1.0,
+        || {},
+    );
     assert_eq!(s.stop_reason, None);
     assert!(m.drain().iter().all(|l| !l.contains("panicked")));
 }
@@ -368,7 +486,10 @@ fn without_a_peer_the_machine_runs_locally_reports_the_link_down_and_joins_when_
     let room = FleetClient::open("default", &settings, Duration::ZERO).expect("listening client");
     let deadline = Instant::now() + BOUND;
     while room.machines().expect("ls").is_empty() {
-        assert!(Instant::now() < deadline, "the machine did not join within {BOUND:?}");
+        assert!(
+            Instant::now() < deadline,
+            "the machine did not join within {BOUND:?}"
+        );
         m.drain();
     }
     assert_eq!(room.machines().expect("ls"), vec!["m5".to_owned()]);
@@ -393,30 +514,62 @@ fn fleet_ls_estop_all_and_teleop_over_zenoh() {
         .filter_map(|m| m["machine"].as_str())
         .collect();
     assert_eq!(names, ["fa", "fb"], "{doc}");
-    assert!(doc["machines"][0]["status_age_s"].as_f64().is_some(), "{doc}");
+    assert!(
+        doc["machines"][0]["status_age_s"].as_f64().is_some(),
+        "{doc}"
+    );
     // teleop over the fleet: enable fb, drive, quit (releasing the lease).
     let script = cli_support::scratch("fleet_teleop.txt");
     std::fs::write(&script, "enter\nw\nwait 20\nx\nq\n").expect("script");
     let teleop = cli_support::run(&[
-        "teleop", "--zenoh", &endpoint(port), "--machine", "fb", "--operator", "4",
-        "--key", &b.key_file, "--script", script.to_str().expect("path"),
+        "teleop",
+        "--zenoh",
+        &endpoint(port),
+        "--machine",
+        "fb",
+        "--operator",
+        "4",
+        "--key",
+        &b.key_file,
+        "--script",
+        script.to_str().expect("path"),
     ]);
     cli_support::assert_success(&teleop);
-    let s = status_until(&rx, "fb", "teleop drove fb and released", |s| {
-        s.operator_link.accepted >= 10 && s.operator.is_none()
-    }, || {});
+    let s = status_until(
+        &rx,
+        "fb",
+        "teleop drove fb and released",
+        |s| s.operator_link.accepted >= 10 && s.operator.is_none(),
+        || {},
+    );
     assert_eq!(s.operator_link.lease_refused, 0);
     // E-stop every machine.
     let estop = cli_support::run(&[
-        "fleet", "estop", "--all", "--zenoh", &endpoint(port), "--key", &a.key_file,
-        "--operator", "9",
+        "fleet",
+        "estop",
+        "--all",
+        "--zenoh",
+        &endpoint(port),
+        "--key",
+        &a.key_file,
+        "--operator",
+        "9",
     ]);
     cli_support::assert_success(&estop);
     let text = String::from_utf8_lossy(&estop.stdout);
     // fb was driven (teleop enabled it): stopped by the e-stop; fa was never enabled.
     assert!(text.contains("fb: e-stopped"), "{text}");
-    assert!(text.contains("fa: e-stop sent; the machine is disabled"), "{text}");
-    status_until(&rx, "fb", "fb reports the e-stop", |s| s.stop_reason.as_deref() == Some("estop_command"), || {});
+    assert!(
+        text.contains("fa: e-stop sent; the machine is disabled"),
+        "{text}"
+    );
+    status_until(
+        &rx,
+        "fb",
+        "fb reports the e-stop",
+        |s| s.stop_reason.as_deref() == Some("estop_command"),
+        || {},
+    );
     a.drain();
     b.drain();
 }

@@ -15,7 +15,10 @@ use super::status::FleetStatus;
 use crate::operator::{DATAGRAM_LEN, LeaseRequest, LinkKey, OperatorIntent, OperatorSigner};
 
 /// The info of `keys`' machine, `None` when nobody answers within [`QUERY_TIMEOUT`].
-pub fn query_info(session: &Session, keys: &MachineKeys) -> Result<Option<serde_json::Value>, FleetError> {
+pub fn query_info(
+    session: &Session,
+    keys: &MachineKeys,
+) -> Result<Option<serde_json::Value>, FleetError> {
     let replies = session
         .get(keys.info())
         .timeout(QUERY_TIMEOUT)
@@ -57,9 +60,15 @@ pub fn decode_status(fleet: &str, key: &str, payload: &[u8]) -> StatusSample {
         reason,
     };
     match serde_json::from_slice::<FleetStatus>(payload) {
-        Err(e) => malformed(format!("not a status document ({} bytes): {e}", payload.len())),
+        Err(e) => malformed(format!(
+            "not a status document ({} bytes): {e}",
+            payload.len()
+        )),
         Ok(s) if Some(s.machine.as_str()) != names::machine_of(fleet, key) || s.fleet != fleet => {
-            malformed(format!("names machine {:?} of fleet {:?}", s.machine, s.fleet))
+            malformed(format!(
+                "names machine {:?} of fleet {:?}",
+                s.machine, s.fleet
+            ))
         }
         Ok(s) => StatusSample::Status(Box::new(s)),
     }
@@ -82,7 +91,11 @@ impl std::fmt::Debug for FleetClient {
 impl FleetClient {
     /// Open a session on `fleet` and wait up to `link_wait` for a peer or router (a Zenoh
     /// client when `settings.client`, see [`SessionSettings::client`]).
-    pub fn open(fleet: &str, settings: &SessionSettings, link_wait: Duration) -> Result<Self, FleetError> {
+    pub fn open(
+        fleet: &str,
+        settings: &SessionSettings,
+        link_wait: Duration,
+    ) -> Result<Self, FleetError> {
         names::check_name("fleet", fleet)?;
         let session = settings.open()?;
         // A client that cannot reach anyone finds nothing: the queries below say so.
@@ -173,7 +186,9 @@ impl FleetClient {
         };
         self.session
             .declare_subscriber(&key)
-            .callback(move |sample| on_event(sample.key_expr().as_str(), &sample.payload().to_bytes()))
+            .callback(move |sample| {
+                on_event(sample.key_expr().as_str(), &sample.payload().to_bytes())
+            })
             .wait()
             .map_err(|e| FleetError::Declare {
                 what: "subscriber",
@@ -183,7 +198,12 @@ impl FleetClient {
     }
 
     /// A commander of `machine`, signing with the key derived from `key` for it, as `operator`.
-    pub fn commander(&self, machine: &str, key: &LinkKey, operator: u16) -> Result<Commander, FleetError> {
+    pub fn commander(
+        &self,
+        machine: &str,
+        key: &LinkKey,
+        operator: u16,
+    ) -> Result<Commander, FleetError> {
         let keys = MachineKeys::new(&self.fleet, machine)?;
         let derived = key
             .derive(&keys.key_context())
@@ -224,7 +244,11 @@ impl std::fmt::Debug for Commander {
 
 impl Commander {
     /// Sign `intent` asking `lease` and publish it; its sequence number.
-    pub fn send(&mut self, intent: &OperatorIntent, lease: LeaseRequest) -> Result<u64, FleetError> {
+    pub fn send(
+        &mut self,
+        intent: &OperatorIntent,
+        lease: LeaseRequest,
+    ) -> Result<u64, FleetError> {
         let (seq, datagram) = self.signer.sign(intent, lease);
         self.send_raw(&datagram)?;
         Ok(seq)
@@ -237,11 +261,14 @@ impl Commander {
 
     /// Publish raw bytes on the machine's operator key.
     pub fn send_raw(&self, bytes: &[u8]) -> Result<(), FleetError> {
-        self.publisher.put(bytes.to_vec()).wait().map_err(|e| FleetError::Io {
-            what: "operator put",
-            key: self.keys.operator(),
-            reason: e.to_string(),
-        })
+        self.publisher
+            .put(bytes.to_vec())
+            .wait()
+            .map_err(|e| FleetError::Io {
+                what: "operator put",
+                key: self.keys.operator(),
+                reason: e.to_string(),
+            })
     }
 
     /// The machine's keys.

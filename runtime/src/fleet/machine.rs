@@ -97,7 +97,11 @@ impl FleetMachine {
     /// [`JOIN_WAIT`], refuse if a machine of the same name is present; then declare the
     /// presence, the publishers and the info queryable. Without a reachable peer the machine
     /// joins anyway (it runs locally, Zenoh retries the endpoints in the background).
-    pub fn join(fleet: &str, machine: &str, settings: &SessionSettings) -> Result<Self, FleetError> {
+    pub fn join(
+        fleet: &str,
+        machine: &str,
+        settings: &SessionSettings,
+    ) -> Result<Self, FleetError> {
         let keys = MachineKeys::new(fleet, machine)?;
         let session = settings.open()?;
         let reachable = !settings.connect.is_empty() || settings.config_file.is_some();
@@ -146,7 +150,10 @@ impl FleetMachine {
             session
                 .declare_queryable(keys.info())
                 .callback(move |query| {
-                    let text = doc.lock().unwrap_or_else(PoisonError::into_inner).to_string();
+                    let text = doc
+                        .lock()
+                        .unwrap_or_else(PoisonError::into_inner)
+                        .to_string();
                     if let Err(e) = query.reply(key.as_str(), text).wait() {
                         tracing::warn!("fleet: info reply failed: {e}");
                     }
@@ -194,7 +201,11 @@ impl FleetMachine {
     /// Take commands from `.../operator` into `inlet` (the gate and mailbox the UDP link feeds
     /// too), verified with the key derived from `key` for this machine: a datagram signed for
     /// another machine is forged here.
-    pub fn attach_operator(&mut self, inlet: Arc<OperatorInlet>, key: &LinkKey) -> Result<(), FleetError> {
+    pub fn attach_operator(
+        &mut self,
+        inlet: Arc<OperatorInlet>,
+        key: &LinkKey,
+    ) -> Result<(), FleetError> {
         let derived = key
             .derive(&self.keys.key_context())
             .ok_or_else(|| FleetError::DerivedKey(self.keys.presence()))?;
@@ -208,7 +219,9 @@ impl FleetMachine {
                 // read before the HMAC only to pick a bucket, which only authenticated
                 // datagrams spend.
                 let operator = match payload.get(6..8) {
-                    Some(&[lo, hi]) if payload.len() == DATAGRAM_LEN => u16::from_le_bytes([lo, hi]),
+                    Some(&[lo, hi]) if payload.len() == DATAGRAM_LEN => {
+                        u16::from_le_bytes([lo, hi])
+                    }
                     _ => 0,
                 };
                 // Counted (and logged sparsely) by the inlet.
@@ -245,14 +258,11 @@ impl FleetMachine {
     /// Publish `event` (reliably: the publisher blocks rather than drops).
     pub fn publish_event(&self, event: &FleetEvent) -> Result<(), FleetError> {
         let text = serde_json::to_string(event).unwrap_or_default();
-        self.events
-            .put(text)
-            .wait()
-            .map_err(|e| FleetError::Io {
-                what: "event put",
-                key: self.keys.events(),
-                reason: e.to_string(),
-            })
+        self.events.put(text).wait().map_err(|e| FleetError::Io {
+            what: "event put",
+            key: self.keys.events(),
+            reason: e.to_string(),
+        })
     }
 }
 

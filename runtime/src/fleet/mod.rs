@@ -26,9 +26,12 @@ pub use client::{Commander, FleetClient, StatusSample, decode_status};
 pub use error::FleetError;
 pub use machine::FleetMachine;
 pub use names::{MachineKeys, NameError, check_name};
-pub use session::SessionSettings;
+pub use session::{SessionMode, SessionSettings};
 pub use sink::FleetSink;
 pub use status::{FleetEvent, FleetStatus, STATUS_SCHEMA};
+
+/// A Zenoh session (a router's, or a client's for queries beside the fleet API).
+pub type Session = zenoh::Session;
 
 /// A subscription of the fleet; dropping it ends it.
 pub type Subscription = zenoh::pubsub::Subscriber<()>;

@@ -16,9 +16,33 @@ pub struct SessionSettings {
     pub listen: Vec<String>,
     /// A Zenoh config file (Zenoh's own JSON5 format); `connect` and `listen` are added to it.
     pub config_file: Option<PathBuf>,
-    /// Open a Zenoh client (a control-room tool: everything goes through the router or peer it
-    /// connects to) instead of a peer (a machine). A config file's mode wins.
-    pub client: bool,
+    /// The Zenoh mode of the session (a config file's mode wins).
+    pub mode: SessionMode,
+}
+
+/// What a session is in the Zenoh network.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum SessionMode {
+    /// A peer (a machine): talks to the peers and routers it reaches.
+    #[default]
+    Peer,
+    /// A client (a control-room tool): everything goes through the router or peer it connects
+    /// to.
+    Client,
+    /// A router: routes between the machines and control rooms connected to it (the way to
+    /// many machines, docs/fleet.md).
+    Router,
+}
+
+impl SessionMode {
+    /// Zenoh's name of the mode.
+    pub fn name(self) -> &'static str {
+        match self {
+            SessionMode::Peer => "peer",
+            SessionMode::Client => "client",
+            SessionMode::Router => "router",
+        }
+    }
 }
 
 fn setting(config: &mut Config, key: &str, value: String) -> Result<(), FleetError> {
@@ -54,17 +78,23 @@ impl SessionSettings {
                 // Only what is asked: no multicast discovery, no listener on every interface.
                 setting(&mut c, "scouting/multicast/enabled", "false".into())?;
                 setting(&mut c, "listen/endpoints", "[]".into())?;
-                if self.client {
-                    setting(&mut c, "mode", "\"client\"".into())?;
-                }
+                setting(&mut c, "mode", format!("{:?}", self.mode.name()))?;
                 c
             }
         };
         if !self.connect.is_empty() {
-            setting(&mut config, "connect/endpoints", endpoints_json(&self.connect))?;
+            setting(
+                &mut config,
+                "connect/endpoints",
+                endpoints_json(&self.connect),
+            )?;
         }
         if !self.listen.is_empty() {
-            setting(&mut config, "listen/endpoints", endpoints_json(&self.listen))?;
+            setting(
+                &mut config,
+                "listen/endpoints",
+                endpoints_json(&self.listen),
+            )?;
         }
         Ok(config)
     }

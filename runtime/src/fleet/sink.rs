@@ -98,6 +98,7 @@ impl RunSink for FleetSink {
             keys.machine(),
             status,
             self.inlet.lease_holder(),
+            self.inlet.last_command_age_us(),
             unix_time_us(),
         );
         if let Err(e) = self.machine.publish_status(&doc) {

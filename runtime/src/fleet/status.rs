@@ -90,6 +90,9 @@ pub struct FleetStatus {
     pub operator: Option<u16>,
     /// The operator link's counts.
     pub operator_link: OperatorLinkDoc,
+    /// The newest accepted command's age when it reached the mailbox, µs (the machine's clock
+    /// minus the datagram's timestamp), or null before the first.
+    pub command_age_us: Option<f64>,
 }
 
 fn finite(x: f64) -> Option<f64> {
@@ -107,6 +110,7 @@ impl FleetStatus {
         machine: &str,
         s: &RunStatus,
         operator: Option<u16>,
+        command_age_us: Option<i64>,
         sent_unix_us: u64,
     ) -> Self {
         let c = &s.cycle;
@@ -131,6 +135,7 @@ impl FleetStatus {
             lateness_p99_us: c.lateness_p99_ns as f64 / 1e3,
             operator,
             operator_link: s.link.into(),
+            command_age_us: command_age_us.map(|a| a as f64),
         }
     }
 }
@@ -246,7 +251,10 @@ mod tests {
     fn iso8601_of_known_instants() {
         assert_eq!(iso8601_utc(0), "1970-01-01T00:00:00.000Z");
         assert_eq!(iso8601_utc(951_782_400_123_000), "2000-02-29T00:00:00.123Z");
-        assert_eq!(iso8601_utc(1_797_552_000_000_000), "2026-12-18T00:00:00.000Z");
+        assert_eq!(
+            iso8601_utc(1_797_552_000_000_000),
+            "2026-12-18T00:00:00.000Z"
+        );
     }
 
     #[test]
@@ -255,7 +263,7 @@ mod tests {
         run.cycle.state = Some(StopState::Running);
         run.bus_load_pct = f64::NAN;
         run.link.lease_refused = 3;
-        let s = FleetStatus::from_run("default", "m1", &run, Some(7), 1_000_000);
+        let s = FleetStatus::from_run("default", "m1", &run, Some(7), Some(250), 1_000_000);
         let text = serde_json::to_string(&s).unwrap();
         assert!(text.contains("\"bus_load_pct\":null"), "{text}");
         let back: FleetStatus = serde_json::from_str(&text).unwrap();

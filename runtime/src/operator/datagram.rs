@@ -193,7 +193,9 @@ pub fn decode_body(body: &[u8; BODY_LEN]) -> Result<OperatorCommand, MalformedEr
 }
 
 /// Decode the authenticated body and its envelope (operator 0 for version 1).
-pub fn decode_body_as(body: &[u8; BODY_LEN]) -> Result<(OperatorCommand, Envelope), MalformedError> {
+pub fn decode_body_as(
+    body: &[u8; BODY_LEN],
+) -> Result<(OperatorCommand, Envelope), MalformedError> {
     if body[0..4] != MAGIC {
         return Err(MalformedError::Header);
     }

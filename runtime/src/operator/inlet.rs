@@ -5,6 +5,7 @@
 //! transport. The lock is held by the transports' threads only, never by the cycle, which
 //! reads the lock-free mailbox.
 
+use std::sync::atomic::{AtomicI64, Ordering};
 use std::sync::{Arc, Mutex, PoisonError};
 use std::time::Instant;
 
@@ -28,6 +29,7 @@ pub struct OperatorInlet {
     mailbox: Arc<Mailbox>,
     counts: Arc<SharedLinkCounts>,
     epoch: Instant,
+    last_age_us: AtomicI64,
 }
 
 impl OperatorInlet {
@@ -42,6 +44,7 @@ impl OperatorInlet {
             mailbox: Arc::new(Mailbox::new()),
             counts: Arc::new(SharedLinkCounts::default()),
             epoch: Instant::now(),
+            last_age_us: AtomicI64::new(i64::MIN),
         })
     }
 
@@ -78,6 +81,9 @@ impl OperatorInlet {
                 let seq = cmd.seq.max(inner.published_seq.saturating_add(1));
                 inner.published_seq = seq;
                 self.mailbox.publish(&OperatorCommand { seq, ..*cmd });
+                let age_us = i128::from(now_unix_us) - i128::from(cmd.timestamp_us);
+                let age_us = i64::try_from(age_us).unwrap_or(i64::MAX);
+                self.last_age_us.store(age_us, Ordering::Relaxed);
                 if counts.resynced != inner.resynced {
                     inner.resynced = counts.resynced;
                     tracing::info!(
@@ -92,6 +98,13 @@ impl OperatorInlet {
         }
         self.counts.store(&counts);
         result
+    }
+
+    /// How old the newest accepted command was when it reached the mailbox, µs (this
+    /// machine's wall clock minus the datagram's timestamp: publish to mailbox when the
+    /// operator runs on the same clock); `None` before the first.
+    pub fn last_command_age_us(&self) -> Option<i64> {
+        Some(self.last_age_us.load(Ordering::Relaxed)).filter(|&a| a != i64::MIN)
     }
 
     /// Record the kernel's count of UDP datagrams it dropped so far.

@@ -38,7 +38,9 @@ pub mod signer;
 pub mod sources;
 pub mod udp;
 
-pub use datagram::{Commands, DATAGRAM_LEN, Envelope, LeaseRequest, OperatorCommand, OperatorIntent};
+pub use datagram::{
+    Commands, DATAGRAM_LEN, Envelope, LeaseRequest, OperatorCommand, OperatorIntent,
+};
 pub use gate::{
     DEFAULT_LEASE_TIMEOUT_S, DEFAULT_SEQ_WINDOW, DropReason, GateSettings, LinkCounts,
     OPERATOR_SLOTS, OperatorGate, SharedLinkCounts,

@@ -40,7 +40,11 @@ impl OperatorSigner {
     /// signed within the same µs), so a client restarted within the receiver's replay horizon
     /// continues above the numbers already accepted, jumping by the length of its pause (within
     /// `operator.seq_window`); after a longer pause the receiver resynchronises on it.
-    pub fn sign(&mut self, intent: &OperatorIntent, lease: LeaseRequest) -> (u64, [u8; DATAGRAM_LEN]) {
+    pub fn sign(
+        &mut self,
+        intent: &OperatorIntent,
+        lease: LeaseRequest,
+    ) -> (u64, [u8; DATAGRAM_LEN]) {
         let now_us = unix_time_us();
         self.seq = self.seq.saturating_add(1).max(now_us);
         let cmd = OperatorCommand {

@@ -45,8 +45,8 @@ use super::datagram::{
 use super::key::LinkKey;
 use super::sources::{SourceId, SourceLimits};
 use lease::{Lease, LeaseVerdict};
-use operators::OperatorSequences;
 pub use operators::OPERATOR_SLOTS;
+use operators::OperatorSequences;
 use sequence::{Refusal, Verdict};
 
 /// The default control lease timeout, s (the built-in deadman timeout).

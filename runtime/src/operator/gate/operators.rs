@@ -54,7 +54,8 @@ impl OperatorSequences {
                     .iter()
                     .enumerate()
                     .min_by(|(_, a), (_, b)| {
-                        let seen = |s: &Option<Slot>| s.map_or(f64::NEG_INFINITY, |s| s.last_seen_s);
+                        let seen =
+                            |s: &Option<Slot>| s.map_or(f64::NEG_INFINITY, |s| s.last_seen_s);
                         seen(a).total_cmp(&seen(b))
                     })
                     .map(|(i, _)| i)
@@ -70,6 +71,10 @@ impl OperatorSequences {
 
     /// The newest sequence number accepted of any operator.
     pub(super) fn last(&self) -> Option<u64> {
-        self.slots.iter().flatten().filter_map(|s| s.sequence.last()).max()
+        self.slots
+            .iter()
+            .flatten()
+            .filter_map(|s| s.sequence.last())
+            .max()
     }
 }

@@ -171,7 +171,8 @@ fn receive_loop(socket: &UdpSocket, inlet: &OperatorInlet, stop: &AtomicBool) {
         // below the timestamp window and the rate limit's resolution).
         let mut clock: Option<(f64, u64)> = None;
         let received = batch.receive(socket, |datagram, source| {
-            let (now_s, now_unix_us) = *clock.get_or_insert_with(|| (inlet.now_s(), unix_time_us()));
+            let (now_s, now_unix_us) =
+                *clock.get_or_insert_with(|| (inlet.now_s(), unix_time_us()));
             // A datagram without an IP source cannot come from a UDP/IP socket; it is still
             // checked (and so counted), charged to one placeholder source.
             let source = source.unwrap_or(IpAddr::V4(Ipv4Addr::UNSPECIFIED));
@@ -244,7 +245,11 @@ impl OperatorSender {
     }
 
     /// Sign and send one datagram asking `lease` of the control lease.
-    pub fn send_with(&mut self, intent: &OperatorIntent, lease: LeaseRequest) -> Result<u64, LinkError> {
+    pub fn send_with(
+        &mut self,
+        intent: &OperatorIntent,
+        lease: LeaseRequest,
+    ) -> Result<u64, LinkError> {
         let (seq, datagram) = self.signer.sign(intent, lease);
         self.send_raw(&datagram)?;
         Ok(seq)

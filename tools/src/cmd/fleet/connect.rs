@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use clap::Args;
-use drivebus_runtime::fleet::{FleetClient, SessionSettings};
+use drivebus_runtime::fleet::{FleetClient, SessionMode, SessionSettings};
 
 use crate::error::ToolError;
 
@@ -34,7 +34,7 @@ impl ConnectArgs {
             connect: self.zenoh_connect.clone(),
             listen: Vec::new(),
             config_file: self.zenoh_config.clone(),
-            client: true,
+            mode: SessionMode::Client,
         };
         FleetClient::open(&self.fleet, &settings, super::LINK_WAIT).map_err(super::tool_error)
     }

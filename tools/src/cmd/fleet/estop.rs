@@ -19,7 +19,9 @@ const RESEND: Duration = Duration::from_millis(100);
 
 /// Arguments of `drivebus fleet estop`.
 #[derive(Debug, Args)]
-#[command(after_help = "Example:\n  drivebus fleet estop --all --zenoh tcp/192.168.1.10:7447 --key operator.key --operator 7")]
+#[command(
+    after_help = "Example:\n  drivebus fleet estop --all --zenoh tcp/192.168.1.10:7447 --key operator.key --operator 7"
+)]
 pub struct EstopArgs {
     /// The machine to stop.
     #[arg(required_unless_present = "all", conflicts_with = "all")]
@@ -44,7 +46,9 @@ pub struct EstopArgs {
 /// Run `drivebus fleet estop`.
 pub fn run(args: &EstopArgs) -> Result<(), ToolError> {
     if args.operator == 0 {
-        return Err(ToolError::Usage("--operator must be 1..=65535 (0 is the anonymous UDP operator)".into()));
+        return Err(ToolError::Usage(
+            "--operator must be 1..=65535 (0 is the anonymous UDP operator)".into(),
+        ));
     }
     let key = LinkKey::load_file(&args.key)?;
     let client = args.connect.open()?;
@@ -96,7 +100,11 @@ pub fn run(args: &EstopArgs) -> Result<(), ToolError> {
     // have met the machine's subscriber yet), within --confirm-ms.
     let deadline = Instant::now() + Duration::from_millis(args.confirm_ms);
     loop {
-        let confirmed = stopped.0.lock().unwrap_or_else(PoisonError::into_inner).clone();
+        let confirmed = stopped
+            .0
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+            .clone();
         let pending: Vec<_> = commanders
             .iter_mut()
             .filter(|c| !confirmed.contains_key(c.keys().machine()))
@@ -108,9 +116,17 @@ pub fn run(args: &EstopArgs) -> Result<(), ToolError> {
             c.send(&estop, LeaseRequest::None)
                 .map_err(super::tool_error)?;
         }
-        wait_for_all(&stopped, &targets, RESEND.min(deadline.saturating_duration_since(Instant::now())));
+        wait_for_all(
+            &stopped,
+            &targets,
+            RESEND.min(deadline.saturating_duration_since(Instant::now())),
+        );
     }
-    let map = stopped.0.lock().unwrap_or_else(PoisonError::into_inner).clone();
+    let map = stopped
+        .0
+        .lock()
+        .unwrap_or_else(PoisonError::into_inner)
+        .clone();
     let mut text = String::new();
     let mut missing = Vec::new();
     for m in &targets {
@@ -123,7 +139,10 @@ pub fn run(args: &EstopArgs) -> Result<(), ToolError> {
                 s.safety
             )),
             None => {
-                text.push_str(&format!("{m}: e-stop sent, not confirmed within {} ms\n", args.confirm_ms));
+                text.push_str(&format!(
+                    "{m}: e-stop sent, not confirmed within {} ms\n",
+                    args.confirm_ms
+                ));
                 missing.push(m.clone());
             }
         }

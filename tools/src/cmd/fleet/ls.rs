@@ -68,7 +68,11 @@ pub fn run(args: &LsArgs) -> Result<(), ToolError> {
     };
     let machines = client.machines().map_err(super::tool_error)?;
     wait_for_all(&latest, &machines, Duration::from_millis(args.wait_ms));
-    let map = latest.0.lock().unwrap_or_else(PoisonError::into_inner).clone();
+    let map = latest
+        .0
+        .lock()
+        .unwrap_or_else(PoisonError::into_inner)
+        .clone();
     let now_us = unix_time_us();
     let rows: Vec<serde_json::Value> = machines
         .iter()
@@ -104,7 +108,9 @@ pub fn run(args: &LsArgs) -> Result<(), ToolError> {
             m,
             text(&r["safety"]),
             text(&r["stop_reason"]),
-            r["operator"].as_u64().map_or("-".to_owned(), |o| o.to_string()),
+            r["operator"]
+                .as_u64()
+                .map_or("-".to_owned(), |o| o.to_string()),
             r["status_age_s"]
                 .as_f64()
                 .map_or("no status".to_owned(), |a| format!("{a:.2} s")),

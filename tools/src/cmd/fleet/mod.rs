@@ -1,10 +1,12 @@
 //! `drivebus fleet`: the control room over Zenoh (docs/fleet.md): `ls` (the machines
 //! present), `watch` (their status, live), `estop` (one machine or all), `sim` (N simulated
-//! forklifts on this host).
+//! forklifts on this host), `router` (a Zenoh router for the fleet).
 
 mod connect;
 mod estop;
 mod ls;
+mod router;
+mod sim;
 mod watch;
 
 use std::time::Duration;
@@ -27,6 +29,10 @@ pub enum FleetCommand {
     /// E-stop one machine or every machine of the fleet (any authenticated operator's e-stop
     /// is honoured, lease or not).
     Estop(estop::EstopArgs),
+    /// N complete simulated forklifts on this host, joined to the fleet.
+    Sim(sim::SimArgs),
+    /// A Zenoh router for the fleet.
+    Router(router::RouterArgs),
 }
 
 /// Run a `drivebus fleet` subcommand.
@@ -35,6 +41,8 @@ pub fn run(cmd: FleetCommand) -> Result<(), ToolError> {
         FleetCommand::Ls(args) => ls::run(&args),
         FleetCommand::Watch(args) => watch::run(&args),
         FleetCommand::Estop(args) => estop::run(&args),
+        FleetCommand::Sim(args) => sim::run(&args),
+        FleetCommand::Router(args) => router::run(&args),
     }
 }
 
@@ -47,7 +55,9 @@ pub fn tool_error(e: FleetError) -> ToolError {
         FleetError::Open(_) | FleetError::Io { .. } | FleetError::Declare { .. } => {
             ToolError::Device(e.to_string())
         }
-        FleetError::Duplicate { .. } | FleetError::DerivedKey(_) => ToolError::Failed(e.to_string()),
+        FleetError::Duplicate { .. } | FleetError::DerivedKey(_) => {
+            ToolError::Failed(e.to_string())
+        }
     }
 }
 

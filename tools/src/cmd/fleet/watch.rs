@@ -13,7 +13,9 @@ use crate::error::ToolError;
 
 /// Arguments of `drivebus fleet watch`.
 #[derive(Debug, Args)]
-#[command(after_help = "Example:\n  drivebus fleet watch --zenoh tcp/192.168.1.10:7447 fork-1 --json")]
+#[command(
+    after_help = "Example:\n  drivebus fleet watch --zenoh tcp/192.168.1.10:7447 fork-1 --json"
+)]
 pub struct WatchArgs {
     /// The machine (all of the fleet when left out).
     pub machine: Option<String>,

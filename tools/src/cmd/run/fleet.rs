@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use clap::Args;
-use drivebus_runtime::fleet::{FleetMachine, FleetSink, SessionSettings};
+use drivebus_runtime::fleet::{FleetMachine, FleetSink, SessionMode, SessionSettings};
 use drivebus_runtime::forklift::bringup::BringupReport;
 use drivebus_runtime::forklift::config::ForkliftConfig;
 use drivebus_runtime::forklift::runner::RunSink;
@@ -47,7 +47,7 @@ impl FleetArgs {
             connect: self.zenoh_connect.clone(),
             listen: self.zenoh_listen.clone(),
             config_file: self.zenoh_config.clone(),
-            client: false,
+            mode: SessionMode::Peer,
         }
     }
 
@@ -82,7 +82,10 @@ pub fn join(args: &FleetArgs) -> Result<Option<FleetMachine>, ToolError> {
             "a fleet run needs --machine ID (this machine's name in the fleet)".into(),
         ));
     };
-    if !(args.fleet_status_hz.is_finite() && args.fleet_status_hz > 0.0 && args.fleet_status_hz <= 100.0) {
+    if !(args.fleet_status_hz.is_finite()
+        && args.fleet_status_hz > 0.0
+        && args.fleet_status_hz <= 100.0)
+    {
         return Err(ToolError::Usage(format!(
             "--fleet-status-hz must be in (0, 100], got {}",
             args.fleet_status_hz
@@ -95,7 +98,11 @@ pub fn join(args: &FleetArgs) -> Result<Option<FleetMachine>, ToolError> {
         args.fleet,
         joined.keys().presence(),
         joined.session().zid(),
-        if joined.link_up() { "up" } else { "down (running locally, retrying)" }
+        if joined.link_up() {
+            "up"
+        } else {
+            "down (running locally, retrying)"
+        }
     );
     Ok(Some(joined))
 }

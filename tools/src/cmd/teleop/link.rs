@@ -5,7 +5,9 @@
 use std::sync::{Arc, Mutex, PoisonError};
 
 use drivebus_runtime::fleet::{Commander, FleetClient, StatusSample, Subscription};
-use drivebus_runtime::operator::{LeaseRequest, LinkError, LinkKey, OperatorIntent, OperatorSender};
+use drivebus_runtime::operator::{
+    LeaseRequest, LinkError, LinkKey, OperatorIntent, OperatorSender,
+};
 
 use crate::cmd::fleet::{self, ConnectArgs, status_text};
 use crate::error::ToolError;
@@ -54,10 +56,16 @@ impl Link {
     }
 
     /// The fleet link to `machine`, as `operator` (1..=65535).
-    pub fn fleet(connect: &ConnectArgs, machine: &str, key: &LinkKey, operator: u16) -> Result<Self, ToolError> {
+    pub fn fleet(
+        connect: &ConnectArgs,
+        machine: &str,
+        key: &LinkKey,
+        operator: u16,
+    ) -> Result<Self, ToolError> {
         if operator == 0 {
             return Err(ToolError::Usage(
-                "teleop --zenoh: --operator must be 1..=65535 (the control lease names its holder)".into(),
+                "teleop --zenoh: --operator must be 1..=65535 (the control lease names its holder)"
+                    .into(),
             ));
         }
         let client = connect.open()?;
@@ -70,7 +78,8 @@ impl Link {
             client
                 .watch_status(Some(machine), move |sample| {
                     if let StatusSample::Status(s) = sample {
-                        *status.lock().unwrap_or_else(PoisonError::into_inner) = Some(status_text(&s));
+                        *status.lock().unwrap_or_else(PoisonError::into_inner) =
+                            Some(status_text(&s));
                     }
                 })
                 .map_err(fleet::tool_error)?
@@ -117,7 +126,10 @@ impl Link {
     pub fn machine_status(&self) -> Option<String> {
         match self {
             Link::Udp(_) => None,
-            Link::Fleet { status, .. } => status.lock().unwrap_or_else(PoisonError::into_inner).clone(),
+            Link::Fleet { status, .. } => status
+                .lock()
+                .unwrap_or_else(PoisonError::into_inner)
+                .clone(),
         }
     }
 }

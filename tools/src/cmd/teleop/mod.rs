@@ -108,10 +108,18 @@ pub fn run(args: TeleopArgs) -> Result<(), ToolError> {
         (None, Some(machine)) => {
             let operator = if args.operator == 0 { 1 } else { args.operator };
             let link = Link::fleet(&args.fleet, machine, &key, operator)?;
-            (link, format!("{machine} over the fleet {} (operator {operator})", args.fleet.fleet))
+            (
+                link,
+                format!(
+                    "{machine} over the fleet {} (operator {operator})",
+                    args.fleet.fleet
+                ),
+            )
         }
         (None, None) => {
-            return Err(ToolError::Usage("give --target HOST:PORT or --zenoh ENDPOINT --machine ID".into()));
+            return Err(ToolError::Usage(
+                "give --target HOST:PORT or --zenoh ENDPOINT --machine ID".into(),
+            ));
         }
     };
     let period = Duration::from_secs_f64(1.0 / rate_hz);

@@ -1,0 +1,271 @@
+//! The fleet at scale (issue 16, Measure): for N simulated machines (`drivebus fleet sim`, each
+//! its own `drivebus run` process) joined through a Zenoh router on loopback, the status
+//! documents delivered per second against those expected, the operator-command latency from
+//! publish to the machine's mailbox (p50/p99, from the machines' own `command_age_us`), CPU and
+//! memory per machine; then the latency of one machine's commands over Zenoh against UDP.
+//!
+//! `cargo bench -p drivebus-tools --bench fleet_scale` (env `FLEET_SIZES=1,20,100`,
+//! `FLEET_LOOP_HZ`, `FLEET_WINDOW_S`). Prints; asserts nothing about speed.
+
+use std::collections::HashMap;
+use std::io::{BufRead, BufReader};
+use std::net::TcpListener;
+use std::process::{Child, Command, Stdio};
+use std::sync::{Arc, Mutex, PoisonError};
+use std::time::{Duration, Instant};
+
+use drivebus_runtime::fleet::{FleetClient, SessionMode, SessionSettings, StatusSample};
+use drivebus_runtime::operator::{LeaseRequest, LinkKey, OperatorIntent, OperatorSender};
+
+/// The built-in demo key (the simulated machines' `[operator] key`).
+const DEMO_KEY: &str = "000102030405060708090a0b0c0d0e0f101112131415161718191a1b1c1d1e1f";
+
+/// Commands per second sent to each machine while measuring.
+const COMMAND_HZ: f64 = 5.0;
+
+struct Killed(Child);
+impl Drop for Killed {
+    fn drop(&mut self) {
+        let _ = Command::new("kill").arg("-INT").arg(self.0.id().to_string()).status();
+        let deadline = Instant::now() + Duration::from_secs(20);
+        while Instant::now() < deadline && matches!(self.0.try_wait(), Ok(None)) {
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn free_port() -> u16 {
+    TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .map(|a| a.port())
+        .expect("free port")
+}
+
+fn env_or<T: std::str::FromStr>(name: &str, default: T) -> T {
+    std::env::var(name).ok().and_then(|v| v.parse().ok()).unwrap_or(default)
+}
+
+/// utime + stime of `pid`, s.
+fn cpu_s(pid: u32) -> f64 {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
+    let after = stat.rsplit_once(") ").map_or("", |(_, r)| r);
+    let f: Vec<&str> = after.split_whitespace().collect();
+    let ticks: f64 = f.get(11).and_then(|v| v.parse().ok()).unwrap_or(0.0)
+        + f.get(12).and_then(|v| v.parse().ok()).unwrap_or(0.0);
+    // SAFETY: sysconf has no memory-safety preconditions.
+    let hz = unsafe { libc::sysconf(libc::_SC_CLK_TCK) };
+    ticks / if hz > 0 { hz as f64 } else { 100.0 }
+}
+
+/// Resident memory of `pid`, MiB.
+fn rss_mib(pid: u32) -> f64 {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap_or_default();
+    status
+        .lines()
+        .find_map(|l| l.strip_prefix("VmRSS:"))
+        .and_then(|v| v.trim().trim_end_matches("kB").trim().parse::<f64>().ok())
+        .map_or(0.0, |kb| kb / 1024.0)
+}
+
+fn quantile(v: &mut [f64], q: f64) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    v[((v.len() - 1) as f64 * q).round() as usize]
+}
+
+#[derive(Default)]
+struct Seen {
+    statuses: HashMap<String, u64>,
+    accepted: HashMap<String, u64>,
+    ages_us: Vec<f64>,
+}
+
+fn client(endpoint: &str) -> FleetClient {
+    let settings = SessionSettings {
+        connect: vec![endpoint.to_owned()],
+        mode: SessionMode::Client,
+        ..SessionSettings::default()
+    };
+    FleetClient::open("default", &settings, Duration::from_secs(10)).expect("client")
+}
+
+/// Record statuses and every new command age (once per increase of `accepted`).
+fn watch(client: &FleetClient, seen: &Arc<Mutex<Seen>>) -> drivebus_runtime::fleet::Subscription {
+    let seen = Arc::clone(seen);
+    client
+        .watch_status(None, move |s| {
+            if let StatusSample::Status(s) = s {
+                let mut seen = seen.lock().unwrap_or_else(PoisonError::into_inner);
+                *seen.statuses.entry(s.machine.clone()).or_default() += 1;
+                let before = seen.accepted.insert(s.machine.clone(), s.operator_link.accepted);
+                if before.is_some_and(|b| s.operator_link.accepted > b)
+                    && let Some(age) = s.command_age_us
+                {
+                    seen.ages_us.push(age);
+                }
+            }
+        })
+        .expect("watch")
+}
+
+fn scale(n: u32, loop_hz: f64, window_s: f64) {
+    let port = free_port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let mut sim = Command::new(env!("CARGO_BIN_EXE_drivebus"))
+        .args(["fleet", "sim", "--machines", &n.to_string(), "--listen", &endpoint])
+        .args(["--loop-hz", &loop_hz.to_string()])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("fleet sim");
+    let stdout = sim.stdout.take().expect("stdout");
+    let sim = Killed(sim);
+    let mut pids = Vec::new();
+    for line in BufReader::new(stdout).lines().map_while(Result::ok) {
+        if let Some(pid) = line.split(" pid ").nth(1).and_then(|p| p.trim().parse::<u32>().ok()) {
+            pids.push(pid);
+        }
+        if line.starts_with("fleet ") {
+            break;
+        }
+    }
+    assert_eq!(pids.len(), n as usize, "fleet sim started {} machines", pids.len());
+    let client = client(&endpoint);
+    let seen = Arc::new(Mutex::new(Seen::default()));
+    let _sub = watch(&client, &seen);
+    // Every machine up (bring-up of N machines on shared cores takes a while).
+    let deadline = Instant::now() + Duration::from_secs(60 + 3 * u64::from(n));
+    loop {
+        let up = seen.lock().unwrap_or_else(PoisonError::into_inner).statuses.len();
+        if up == n as usize {
+            break;
+        }
+        assert!(Instant::now() < deadline, "only {up} of {n} machines published");
+        std::thread::sleep(Duration::from_millis(200));
+    }
+    let key = LinkKey::from_hex(DEMO_KEY, "demo").expect("key");
+    let mut commanders: Vec<_> = (1..=n)
+        .map(|i| client.commander(&format!("sim-{i:03}"), &key, 1).expect("commander"))
+        .collect();
+    *seen.lock().unwrap_or_else(PoisonError::into_inner) = Seen::default();
+    let cpu0: f64 = pids.iter().map(|&p| cpu_s(p)).sum::<f64>() + cpu_s(sim.0.id());
+    let t0 = Instant::now();
+    let period = Duration::from_secs_f64(1.0 / COMMAND_HZ);
+    let mut next = t0;
+    while t0.elapsed().as_secs_f64() < window_s {
+        for c in &mut commanders {
+            let _ = c.send(&OperatorIntent::default(), LeaseRequest::None);
+        }
+        next += period;
+        std::thread::sleep(next.saturating_duration_since(Instant::now()));
+    }
+    let elapsed_s = t0.elapsed().as_secs_f64();
+    let cpu1: f64 = pids.iter().map(|&p| cpu_s(p)).sum::<f64>() + cpu_s(sim.0.id());
+    let rss: f64 = pids.iter().map(|&p| rss_mib(p)).sum();
+    let mut seen = std::mem::take(&mut *seen.lock().unwrap_or_else(PoisonError::into_inner));
+    let delivered: u64 = seen.statuses.values().sum();
+    let expected = f64::from(n) * 10.0 * elapsed_s;
+    println!(
+        "fleet N={n:>3} (loop {loop_hz} Hz, window {elapsed_s:.1} s): status {:.0}/s delivered of {:.0}/s expected ({:.1} %), \
+         command publish->mailbox p50 {:.0} us p99 {:.0} us ({} samples), CPU {:.1} % of a core per machine, RSS {:.1} MiB per machine",
+        delivered as f64 / elapsed_s,
+        expected / elapsed_s,
+        delivered as f64 / expected * 100.0,
+        quantile(&mut seen.ages_us, 0.5),
+        quantile(&mut seen.ages_us, 0.99),
+        seen.ages_us.len(),
+        (cpu1 - cpu0) / elapsed_s / f64::from(n) * 100.0,
+        rss / f64::from(n),
+    );
+}
+
+/// One machine's command ages over Zenoh and over UDP, alternating windows.
+fn zenoh_vs_udp(loop_hz: f64, window_s: f64) {
+    let port = free_port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let config = std::env::temp_dir().join(format!("fleet-bench-{}.toml", std::process::id()));
+    let text = format!(
+        "{}\n[rates]\nwheel_loop_hz = {loop_hz:?}\nlift_loop_hz = {loop_hz:?}\n",
+        drivebus_runtime::forklift::BUILTIN_CONFIG_TOML
+    );
+    std::fs::write(&config, text).expect("config");
+    let mut run = Command::new(env!("CARGO_BIN_EXE_drivebus"))
+        .args(["run", "--mission", "none", "--duration", "600", "--machine", "lat"])
+        .arg("--sim-config")
+        .arg(&config)
+        .args(["--zenoh-listen", &endpoint])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("run");
+    let stderr = run.stderr.take().expect("stderr");
+    let _run = Killed(run);
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        for l in BufReader::new(stderr).lines().map_while(Result::ok) {
+            if tx.send(l).is_err() {
+                break;
+            }
+        }
+    });
+    let target = loop {
+        let l = rx.recv_timeout(Duration::from_secs(60)).expect("run's drive-it line");
+        if let Some(rest) = l.trim().strip_prefix("drive it: drivebus teleop --target ") {
+            break rest.split(' ').next().unwrap_or_default().to_owned();
+        }
+    };
+    std::thread::spawn(move || while rx.recv().is_ok() {});
+    let client = client(&endpoint);
+    let seen = Arc::new(Mutex::new(Seen::default()));
+    let _sub = watch(&client, &seen);
+    let key = LinkKey::from_hex(DEMO_KEY, "demo").expect("key");
+    let mut zenoh = client.commander("lat", &key, 1).expect("commander");
+    let mut udp = OperatorSender::connect(&target, key).expect("udp");
+    let mut results = Vec::new();
+    for (name, via_zenoh) in [("zenoh", true), ("udp", false), ("zenoh", true), ("udp", false)] {
+        seen.lock().unwrap_or_else(PoisonError::into_inner).ages_us.clear();
+        let t0 = Instant::now();
+        while t0.elapsed().as_secs_f64() < window_s / 2.0 {
+            if via_zenoh {
+                let _ = zenoh.send(&OperatorIntent::default(), LeaseRequest::None);
+            } else {
+                let _ = udp.send(&OperatorIntent::default());
+            }
+            std::thread::sleep(Duration::from_secs_f64(1.0 / COMMAND_HZ));
+        }
+        let ages = std::mem::take(&mut seen.lock().unwrap_or_else(PoisonError::into_inner).ages_us);
+        results.push((name, ages));
+    }
+    for name in ["zenoh", "udp"] {
+        let mut all: Vec<f64> = results
+            .iter()
+            .filter(|(n, _)| *n == name)
+            .flat_map(|(_, a)| a.iter().copied())
+            .collect();
+        println!(
+            "one machine, command publish->mailbox over {name:>5}: p50 {:.0} us p99 {:.0} us ({} samples)",
+            quantile(&mut all, 0.5),
+            quantile(&mut all, 0.99),
+            all.len()
+        );
+    }
+    let _ = std::fs::remove_file(&config);
+}
+
+fn main() {
+    // `cargo bench` passes --bench; `cargo test --benches` runs this with nothing to check.
+    if std::env::args().any(|a| a == "--test" || a == "--list") {
+        return;
+    }
+    let sizes: String = env_or("FLEET_SIZES", "1,20,100".to_owned());
+    let loop_hz: f64 = env_or("FLEET_LOOP_HZ", 100.0);
+    let window_s: f64 = env_or("FLEET_WINDOW_S", 20.0);
+    for n in sizes.split(',').filter_map(|s| s.trim().parse::<u32>().ok()) {
+        scale(n, loop_hz, window_s);
+    }
+    zenoh_vs_udp(1000.0, window_s);
+}
