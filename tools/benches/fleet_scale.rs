@@ -26,7 +26,10 @@ const COMMAND_HZ: f64 = 5.0;
 struct Killed(Child);
 impl Drop for Killed {
     fn drop(&mut self) {
-        let _ = Command::new("kill").arg("-INT").arg(self.0.id().to_string()).status();
+        let _ = Command::new("kill")
+            .arg("-INT")
+            .arg(self.0.id().to_string())
+            .status();
         let deadline = Instant::now() + Duration::from_secs(20);
         while Instant::now() < deadline && matches!(self.0.try_wait(), Ok(None)) {
             std::thread::sleep(Duration::from_millis(50));
@@ -44,7 +47,10 @@ fn free_port() -> u16 {
 }
 
 fn env_or<T: std::str::FromStr>(name: &str, default: T) -> T {
-    std::env::var(name).ok().and_then(|v| v.parse().ok()).unwrap_or(default)
+    std::env::var(name)
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
 }
 
 /// utime + stime of `pid`, s.
@@ -101,12 +107,16 @@ fn watch(client: &FleetClient, seen: &Arc<Mutex<Seen>>) -> drivebus_runtime::fle
             if let StatusSample::Status(s) = s {
                 let mut seen = seen.lock().unwrap_or_else(PoisonError::into_inner);
                 *seen.statuses.entry(s.machine.clone()).or_default() += 1;
-                let before = seen.accepted.insert(s.machine.clone(), s.operator_link.accepted);
+                let before = seen
+                    .accepted
+                    .insert(s.machine.clone(), s.operator_link.accepted);
                 if before.is_some_and(|b| s.operator_link.accepted > b)
                     && let Some(age) = s.command_age_us
                 {
                     seen.ages_us.push(age);
                 }
+            } else if let StatusSample::Malformed { key, reason } = s {
+                eprintln!("fleet bench: a malformed status on {key}: {reason}");
             }
         })
         .expect("watch")
@@ -116,40 +126,69 @@ fn scale(n: u32, loop_hz: f64, window_s: f64) {
     let port = free_port();
     let endpoint = format!("tcp/127.0.0.1:{port}");
     let mut sim = Command::new(env!("CARGO_BIN_EXE_drivebus"))
-        .args(["fleet", "sim", "--machines", &n.to_string(), "--listen", &endpoint])
+        .args([
+            "fleet",
+            "sim",
+            "--machines",
+            &n.to_string(),
+            "--listen",
+            &endpoint,
+        ])
         .args(["--loop-hz", &loop_hz.to_string()])
         .stdout(Stdio::piped())
-        .stderr(Stdio::null())
+        .stderr(Stdio::inherit()) // a machine that ends is reported there
         .spawn()
         .expect("fleet sim");
     let stdout = sim.stdout.take().expect("stdout");
     let sim = Killed(sim);
     let mut pids = Vec::new();
     for line in BufReader::new(stdout).lines().map_while(Result::ok) {
-        if let Some(pid) = line.split(" pid ").nth(1).and_then(|p| p.trim().parse::<u32>().ok()) {
+        if let Some(pid) = line
+            .split(" pid ")
+            .nth(1)
+            .and_then(|p| p.trim().parse::<u32>().ok())
+        {
             pids.push(pid);
         }
         if line.starts_with("fleet ") {
             break;
         }
     }
-    assert_eq!(pids.len(), n as usize, "fleet sim started {} machines", pids.len());
+    assert_eq!(
+        pids.len(),
+        n as usize,
+        "fleet sim started {} machines",
+        pids.len()
+    );
     let client = client(&endpoint);
     let seen = Arc::new(Mutex::new(Seen::default()));
     let _sub = watch(&client, &seen);
     // Every machine up (bring-up of N machines on shared cores takes a while).
     let deadline = Instant::now() + Duration::from_secs(60 + 3 * u64::from(n));
     loop {
-        let up = seen.lock().unwrap_or_else(PoisonError::into_inner).statuses.len();
+        let up = seen
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+            .statuses
+            .len();
         if up == n as usize {
             break;
         }
-        assert!(Instant::now() < deadline, "only {up} of {n} machines published");
+        if Instant::now() >= deadline {
+            let ls = Command::new(env!("CARGO_BIN_EXE_drivebus"))
+                .args(["fleet", "ls", "--zenoh", &endpoint])
+                .output();
+            panic!("only {up} of {n} machines published on {endpoint}; fleet ls: {ls:?}");
+        }
         std::thread::sleep(Duration::from_millis(200));
     }
     let key = LinkKey::from_hex(DEMO_KEY, "demo").expect("key");
     let mut commanders: Vec<_> = (1..=n)
-        .map(|i| client.commander(&format!("sim-{i:03}"), &key, 1).expect("commander"))
+        .map(|i| {
+            client
+                .commander(&format!("sim-{i:03}"), &key, 1)
+                .expect("commander")
+        })
         .collect();
     *seen.lock().unwrap_or_else(PoisonError::into_inner) = Seen::default();
     let cpu0: f64 = pids.iter().map(|&p| cpu_s(p)).sum::<f64>() + cpu_s(sim.0.id());
@@ -183,20 +222,21 @@ fn scale(n: u32, loop_hz: f64, window_s: f64) {
     );
 }
 
-/// One machine's command ages over Zenoh and over UDP, alternating windows.
-fn zenoh_vs_udp(loop_hz: f64, window_s: f64) {
+/// One machine (the built-in simulated machine at its own rates) and its command ages over
+/// Zenoh and over UDP, alternating windows.
+fn zenoh_vs_udp(window_s: f64) {
     let port = free_port();
     let endpoint = format!("tcp/127.0.0.1:{port}");
-    let config = std::env::temp_dir().join(format!("fleet-bench-{}.toml", std::process::id()));
-    let text = format!(
-        "{}\n[rates]\nwheel_loop_hz = {loop_hz:?}\nlift_loop_hz = {loop_hz:?}\n",
-        drivebus_runtime::forklift::BUILTIN_CONFIG_TOML
-    );
-    std::fs::write(&config, text).expect("config");
     let mut run = Command::new(env!("CARGO_BIN_EXE_drivebus"))
-        .args(["run", "--mission", "none", "--duration", "600", "--machine", "lat"])
-        .arg("--sim-config")
-        .arg(&config)
+        .args([
+            "run",
+            "--mission",
+            "none",
+            "--duration",
+            "600",
+            "--machine",
+            "lat",
+        ])
         .args(["--zenoh-listen", &endpoint])
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
@@ -213,7 +253,9 @@ fn zenoh_vs_udp(loop_hz: f64, window_s: f64) {
         }
     });
     let target = loop {
-        let l = rx.recv_timeout(Duration::from_secs(60)).expect("run's drive-it line");
+        let l = rx
+            .recv_timeout(Duration::from_secs(60))
+            .expect("run's drive-it line");
         if let Some(rest) = l.trim().strip_prefix("drive it: drivebus teleop --target ") {
             break rest.split(' ').next().unwrap_or_default().to_owned();
         }
@@ -226,8 +268,16 @@ fn zenoh_vs_udp(loop_hz: f64, window_s: f64) {
     let mut zenoh = client.commander("lat", &key, 1).expect("commander");
     let mut udp = OperatorSender::connect(&target, key).expect("udp");
     let mut results = Vec::new();
-    for (name, via_zenoh) in [("zenoh", true), ("udp", false), ("zenoh", true), ("udp", false)] {
-        seen.lock().unwrap_or_else(PoisonError::into_inner).ages_us.clear();
+    for (name, via_zenoh) in [
+        ("zenoh", true),
+        ("udp", false),
+        ("zenoh", true),
+        ("udp", false),
+    ] {
+        seen.lock()
+            .unwrap_or_else(PoisonError::into_inner)
+            .ages_us
+            .clear();
         let t0 = Instant::now();
         while t0.elapsed().as_secs_f64() < window_s / 2.0 {
             if via_zenoh {
@@ -253,7 +303,6 @@ fn zenoh_vs_udp(loop_hz: f64, window_s: f64) {
             all.len()
         );
     }
-    let _ = std::fs::remove_file(&config);
 }
 
 fn main() {
@@ -262,10 +311,13 @@ fn main() {
         return;
     }
     let sizes: String = env_or("FLEET_SIZES", "1,20,100".to_owned());
-    let loop_hz: f64 = env_or("FLEET_LOOP_HZ", 100.0);
+    let loop_hz: f64 = env_or("FLEET_LOOP_HZ", 250.0);
     let window_s: f64 = env_or("FLEET_WINDOW_S", 20.0);
-    for n in sizes.split(',').filter_map(|s| s.trim().parse::<u32>().ok()) {
+    for n in sizes
+        .split(',')
+        .filter_map(|s| s.trim().parse::<u32>().ok())
+    {
         scale(n, loop_hz, window_s);
     }
-    zenoh_vs_udp(1000.0, window_s);
+    zenoh_vs_udp(window_s);
 }

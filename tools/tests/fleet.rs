@@ -11,7 +11,9 @@ use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 use cli_support::{Killed, drivebus, lines_of, next_line, stall_proof_sim_config};
-use drivebus_runtime::fleet::{FleetClient, FleetStatus, SessionMode, SessionSettings, StatusSample};
+use drivebus_runtime::fleet::{
+    FleetClient, FleetStatus, SessionMode, SessionSettings, StatusSample,
+};
 use drivebus_runtime::operator::{
     Commands, LeaseRequest, LinkKey, OperatorCommand, OperatorIntent, OperatorSender, unix_time_us,
 };

@@ -163,11 +163,19 @@ fn count_of(c: &LinkCounts, r: &std::result::Result<OperatorCommand, DropReason>
         Err(DropReason::Replayed { .. }) => c.replayed,
         Err(DropReason::SequenceJump { .. }) => c.seq_jump,
         Err(DropReason::Stale { .. }) => c.stale,
+        Err(DropReason::LeaseHeld { .. }) => c.lease_refused,
     }
 }
 
 fn total(c: &LinkCounts) -> u64 {
-    c.accepted + c.rate_limited + c.malformed + c.forged + c.replayed + c.seq_jump + c.stale
+    c.accepted
+        + c.rate_limited
+        + c.malformed
+        + c.forged
+        + c.replayed
+        + c.seq_jump
+        + c.stale
+        + c.lease_refused
 }
 
 fn settings(u: &mut Unstructured) -> Result<GateSettings> {

@@ -105,14 +105,15 @@ impl FleetMachine {
         let keys = MachineKeys::new(fleet, machine)?;
         let session = settings.open()?;
         let reachable = !settings.connect.is_empty() || settings.config_file.is_some();
-        if reachable && wait_connected(&session, JOIN_WAIT) {
-            if let Some(first) = present_already(&session, &keys)? {
-                return Err(FleetError::Duplicate {
-                    fleet: fleet.to_owned(),
-                    machine: machine.to_owned(),
-                    first,
-                });
-            }
+        if reachable
+            && wait_connected(&session, JOIN_WAIT)
+            && let Some(first) = present_already(&session, &keys)?
+        {
+            return Err(FleetError::Duplicate {
+                fleet: fleet.to_owned(),
+                machine: machine.to_owned(),
+                first,
+            });
         }
         let token = session
             .liveliness()

@@ -28,7 +28,10 @@ pub struct RouterArgs {
 }
 
 /// Open a router session; it routes until dropped.
-pub fn open(listen: &[String], connect: &[String]) -> Result<drivebus_runtime::fleet::Session, ToolError> {
+pub fn open(
+    listen: &[String],
+    connect: &[String],
+) -> Result<drivebus_runtime::fleet::Session, ToolError> {
     SessionSettings {
         connect: connect.to_vec(),
         listen: listen.to_vec(),

@@ -21,14 +21,20 @@ pub const MAX_MACHINES: u32 = 1000;
 
 /// Arguments of `drivebus fleet sim`.
 #[derive(Debug, Args)]
-#[command(after_help = "Example:\n  drivebus fleet sim --machines 20 --listen tcp/127.0.0.1:7447 --loop-hz 250\n  \
-drivebus fleet watch --zenoh tcp/127.0.0.1:7447")]
+#[command(
+    after_help = "Example:\n  drivebus fleet sim --machines 20 --listen tcp/127.0.0.1:7447 --loop-hz 250\n  \
+drivebus fleet watch --zenoh tcp/127.0.0.1:7447"
+)]
 pub struct SimArgs {
     /// How many machines.
     #[arg(long, default_value_t = 3)]
     pub machines: u32,
     /// Open a fleet router on this endpoint and join the machines through it.
-    #[arg(long, default_value = "tcp/127.0.0.1:7447", conflicts_with = "zenoh_connect")]
+    #[arg(
+        long,
+        default_value = "tcp/127.0.0.1:7447",
+        conflicts_with = "zenoh_connect"
+    )]
     pub listen: String,
     /// Join the machines through this endpoint instead (a router running elsewhere).
     #[arg(long = "zenoh-connect", value_name = "ENDPOINT")]
@@ -87,20 +93,24 @@ pub fn run(args: &SimArgs) -> Result<(), ToolError> {
             args.machines
         )));
     }
-    if !(args.loop_hz.is_finite() && (10.0..=1000.0).contains(&args.loop_hz)) {
+    if !(args.loop_hz.is_finite() && (250.0..=1000.0).contains(&args.loop_hz)) {
         return Err(ToolError::Usage(format!(
-            "--loop-hz must be within 10 ..= 1000, got {}",
+            "--loop-hz must be within 250 ..= 1000 (the lift loop's filters need it), got {}",
             args.loop_hz
         )));
     }
-    drivebus_runtime::fleet::check_name("fleet", &args.fleet).map_err(|e| ToolError::Usage(e.to_string()))?;
+    drivebus_runtime::fleet::check_name("fleet", &args.fleet)
+        .map_err(|e| ToolError::Usage(e.to_string()))?;
     drivebus_runtime::fleet::check_name("machine", &format!("{}-001", args.prefix))
         .map_err(|e| ToolError::Usage(format!("--prefix: {e}")))?;
     let (endpoint, _router) = match &args.zenoh_connect {
         Some(e) => (e.clone(), None),
         None => (
             args.listen.clone(),
-            Some(super::router::open(std::slice::from_ref(&args.listen), &[])?),
+            Some(super::router::open(
+                std::slice::from_ref(&args.listen),
+                &[],
+            )?),
         ),
     };
     let dir = std::env::temp_dir().join(format!("drivebus-fleet-sim-{}", std::process::id()));
@@ -119,7 +129,10 @@ pub fn run(args: &SimArgs) -> Result<(), ToolError> {
             .arg("--sim-config")
             .arg(&config)
             .args(["--mission", "none", "--duration"])
-            .arg(format!("{}", args.duration.unwrap_or(86_400.0).clamp(1.0, 86_400.0) + 30.0))
+            .arg(format!(
+                "{}",
+                (args.duration.unwrap_or(86_400.0) + 30.0).clamp(1.0, 86_400.0)
+            ))
             .args(["--status-hz", "1", "--fleet", &args.fleet, "--machine", &id])
             .args(["--zenoh-connect", &endpoint])
             .arg("--fleet-status-hz")
@@ -131,7 +144,10 @@ pub fn run(args: &SimArgs) -> Result<(), ToolError> {
         out.push_str(&format!("machine {id} pid {}\n", child.id()));
         machines.0.push(child);
     }
-    out.push_str(&format!("fleet {}: {} machine(s) joining through {endpoint}\n", args.fleet, args.machines));
+    out.push_str(&format!(
+        "fleet {}: {} machine(s) joining through {endpoint}\n",
+        args.fleet, args.machines
+    ));
     emit(&out)?;
     let _ = std::io::stdout().flush();
     let stop = Arc::new(AtomicBool::new(false));
@@ -141,10 +157,17 @@ pub fn run(args: &SimArgs) -> Result<(), ToolError> {
     let end = args
         .duration
         .map(|d| Instant::now() + Duration::from_secs_f64(d.clamp(0.0, 86_400.0)));
+    let mut ended = vec![false; machines.0.len()];
     while !stop.load(Ordering::Relaxed) && end.is_none_or(|e| Instant::now() < e) {
         for (i, c) in machines.0.iter_mut().enumerate() {
-            if let Ok(Some(status)) = c.try_wait() {
-                note!("fleet sim: machine {}-{:03} ended: {status}", args.prefix, i + 1);
+            if let Ok(Some(status)) = c.try_wait()
+                && !std::mem::replace(&mut ended[i], true)
+            {
+                note!(
+                    "fleet sim: machine {}-{:03} ended: {status}",
+                    args.prefix,
+                    i + 1
+                );
             }
         }
         std::thread::sleep(Duration::from_millis(200));

@@ -33,18 +33,21 @@ impl std::fmt::Display for SendError {
 /// The client's transport.
 pub enum Link {
     /// UDP to `--target`.
-    Udp(OperatorSender),
+    Udp(Box<OperatorSender>),
     /// The fleet: a commander of one machine and the machine's last status.
-    Fleet {
-        /// Keeps the session open.
-        _client: FleetClient,
-        /// Signs and publishes.
-        commander: Commander,
-        /// The machine's last status, as a line.
-        status: Arc<Mutex<Option<String>>>,
-        /// The status subscription.
-        _sub: Subscription,
-    },
+    Fleet(Box<FleetLink>),
+}
+
+/// The fleet side of [`Link`].
+pub struct FleetLink {
+    /// Keeps the session open.
+    _client: FleetClient,
+    /// Signs and publishes.
+    commander: Commander,
+    /// The machine's last status, as a line.
+    status: Arc<Mutex<Option<String>>>,
+    /// The status subscription.
+    _sub: Subscription,
 }
 
 impl Link {
@@ -52,7 +55,7 @@ impl Link {
     pub fn udp(target: &str, key: LinkKey, operator: u16) -> Result<Self, ToolError> {
         let mut sender = OperatorSender::connect(target, key)?;
         sender.set_operator(operator);
-        Ok(Link::Udp(sender))
+        Ok(Link::Udp(Box::new(sender)))
     }
 
     /// The fleet link to `machine`, as `operator` (1..=65535).
@@ -84,19 +87,20 @@ impl Link {
                 })
                 .map_err(fleet::tool_error)?
         };
-        Ok(Link::Fleet {
+        Ok(Link::Fleet(Box::new(FleetLink {
             _client: client,
             commander,
             status,
             _sub: sub,
-        })
+        })))
     }
 
     /// Sign and send `intent` (over the fleet: taking or renewing the lease); its sequence number.
     pub fn send(&mut self, intent: &OperatorIntent) -> Result<u64, SendError> {
         match self {
             Link::Udp(s) => s.send(intent).map_err(SendError::Udp),
-            Link::Fleet { commander, .. } => commander
+            Link::Fleet(f) => f
+                .commander
                 .send(intent, LeaseRequest::Take)
                 .map_err(|e| SendError::Fleet(e.to_string())),
         }
@@ -106,7 +110,8 @@ impl Link {
     pub fn send_last(&mut self, intent: &OperatorIntent) -> Result<u64, SendError> {
         match self {
             Link::Udp(s) => s.send(intent).map_err(SendError::Udp),
-            Link::Fleet { commander, .. } => commander
+            Link::Fleet(f) => f
+                .commander
                 .send(intent, LeaseRequest::Release)
                 .map_err(|e| SendError::Fleet(e.to_string())),
         }
@@ -118,7 +123,7 @@ impl Link {
             Link::Udp(s) => s
                 .take_error()
                 .is_some_and(|e| e.kind() == std::io::ErrorKind::ConnectionRefused),
-            Link::Fleet { .. } => false,
+            Link::Fleet(_) => false,
         }
     }
 
@@ -126,7 +131,8 @@ impl Link {
     pub fn machine_status(&self) -> Option<String> {
         match self {
             Link::Udp(_) => None,
-            Link::Fleet { status, .. } => status
+            Link::Fleet(f) => f
+                .status
                 .lock()
                 .unwrap_or_else(PoisonError::into_inner)
                 .clone(),
