@@ -90,7 +90,7 @@ impl std::fmt::Debug for FleetClient {
 
 impl FleetClient {
     /// Open a session on `fleet` and wait up to `link_wait` for a peer or router (a Zenoh
-    /// client when `settings.client`, see [`SessionSettings::client`]).
+    /// client when `settings.mode` is [`SessionMode::Client`](super::SessionMode::Client)).
     pub fn open(
         fleet: &str,
         settings: &SessionSettings,

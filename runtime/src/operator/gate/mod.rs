@@ -11,11 +11,11 @@
 //!    whatever address they come from) and at most `seq_window` above it (one signed datagram
 //!    cannot lock the link); see `sequence` for the resynchronisation after a silence;
 //! 5. timestamp within the window around the receiver's clock;
-//! 6. the control lease ([`lease`]): while one operator holds it, another's command is
+//! 6. the control lease (`lease`): while one operator holds it, another's command is
 //!    refused (its e-stop is acted on, as an e-stop only);
 //! 7. per-source rate limit ([`SourceLimits`]): a token of the source address's own bucket.
 //!
-//! The sequence is per operator ([`operators`]): a version 1 datagram is the anonymous
+//! The sequence is per operator (`operators`): a version 1 datagram is the anonymous
 //! operator 0, a version 2 datagram names its operator. The gate is transport-agnostic: the UDP
 //! receiver and the fleet's Zenoh subscriber call the same gate (through one
 //! [`OperatorInlet`](super::OperatorInlet)), a source being an address or a fleet operator id.
