@@ -575,3 +575,70 @@ fn fleet_ls_estop_all_and_teleop_over_zenoh() {
     a.drain();
     b.drain();
 }
+
+#[test]
+fn fleet_sim_runs_n_machines_through_its_router_with_their_vda5050_state() {
+    let _serial = serial();
+    let port = free_port();
+    let mut sim = Killed(
+        drivebus()
+            .args([
+                "fleet",
+                "sim",
+                "--machines",
+                "2",
+                "--listen",
+                &endpoint(port),
+            ])
+            .args(["--loop-hz", "250", "--duration", "120"])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("fleet sim"),
+    );
+    let out = lines_of(sim.0.stdout.take().expect("stdout"));
+    assert!(next_line(&out, "first machine").starts_with("machine sim-001 pid "));
+    assert!(next_line(&out, "second machine").starts_with("machine sim-002 pid "));
+    let (client, rx, _sub) = client(port);
+    status_until(&rx, "sim-002", "sim-002 publishes", |_| true, || {});
+    status_until(&rx, "sim-001", "sim-001 publishes", |_| true, || {});
+    let (tx, vda) = mpsc::channel();
+    let _vda_sub = {
+        use zenoh::Wait;
+        client
+            .session()
+            .declare_subscriber("drivebus/default/sim-001/vda5050/state")
+            .callback(move |s| {
+                let _ = tx.send(s.payload().to_bytes().into_owned());
+            })
+            .wait()
+            .expect("vda subscriber")
+    };
+    let doc: serde_json::Value =
+        serde_json::from_slice(&vda.recv_timeout(BOUND).expect("a VDA 5050 state")).expect("JSON");
+    assert_eq!(doc["serialNumber"], "sim-001");
+    assert_eq!(doc["safetyState"]["eStop"], "NONE");
+    assert_eq!(doc["operatingMode"], "MANUAL");
+    assert!(doc["errors"].as_array().is_some_and(Vec::is_empty), "{doc}");
+    let mut names = client.machines().expect("ls");
+    names.sort();
+    assert_eq!(names, ["sim-001", "sim-002"]);
+    // Ctrl-C ends the sim and its machines (a SIGKILL would leave them to their duration).
+    let pid = sim.0.id().to_string();
+    assert!(
+        std::process::Command::new("kill")
+            .args(["-INT", &pid])
+            .status()
+            .expect("kill")
+            .success()
+    );
+    let deadline = Instant::now() + BOUND;
+    while sim.0.try_wait().expect("wait").is_none() {
+        assert!(Instant::now() < deadline, "fleet sim did not end on Ctrl-C");
+        std::thread::yield_now();
+    }
+    let deadline = Instant::now() + BOUND;
+    while !client.machines().expect("ls").is_empty() {
+        assert!(Instant::now() < deadline, "the sim's machines outlived it");
+    }
+}
