@@ -61,6 +61,12 @@ enum Command {
     Bus(cmd::bus::BusCommand),
     /// A live view of a CAN bus in the terminal: nodes, states, errors, rates, load, live plots.
     Monitor(cmd::monitor::MonitorArgs),
+    /// The fleet over Zenoh: the machines present, their status, e-stop (docs/fleet.md).
+    #[command(
+        subcommand,
+        after_help = "Example:\n  drivebus fleet ls --zenoh tcp/192.168.1.10:7447\n  drivebus fleet estop --all --zenoh tcp/192.168.1.10:7447 --key operator.key"
+    )]
+    Fleet(cmd::fleet::FleetCommand),
 }
 
 /// Whether log lines may carry ANSI colour: only onto a terminal, and never when `NO_COLOR` is
@@ -103,6 +109,7 @@ fn main() {
         Command::Replay(args) => cmd::replay::run(args),
         Command::Bus(cmd) => cmd::bus::run(cmd),
         Command::Monitor(args) => cmd::monitor::run(args),
+        Command::Fleet(cmd) => cmd::fleet::run(cmd),
     };
     match result {
         Ok(()) => {}

@@ -7,6 +7,7 @@ pub mod decode;
 pub mod dialect;
 pub mod dump;
 pub mod filter;
+pub mod fleet;
 pub mod ident;
 pub mod iface;
 pub mod monitor;

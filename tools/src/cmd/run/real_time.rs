@@ -35,7 +35,7 @@ fn options(args: &RunArgs, duration_s: Option<f64>, mission: MissionArg) -> RunO
     RunOptions {
         duration: duration_s.map(Duration::from_secs_f64),
         stop: Arc::new(AtomicBool::new(false)),
-        status_hz: args.status_hz,
+        status_hz: super::fleet::status_hz(&args.fleet, args.status_hz),
         rt: RtSettings {
             fifo_priority: args.fifo_priority,
             lock_memory: args.lock_memory,
@@ -111,6 +111,7 @@ pub fn run_sim(args: &RunArgs, duration_s: Option<f64>) -> Result<(), ToolError>
         super::mission_name(mission),
         length(duration_s)
     );
+    let fleet = super::fleet::join(&args.fleet)?;
     let options = options(args, duration_s, mission);
     let stop = Arc::clone(&options.stop);
     let runner = start(&header, &config, devices, options)?;
@@ -133,7 +134,8 @@ pub fn run_sim(args: &RunArgs, duration_s: Option<f64>) -> Result<(), ToolError>
         );
         None
     };
-    let result = runner.run(sink(args, &header, stop)?);
+    let sink = sink(args, &header, stop, fleet, &config, &runner)?;
+    let result = runner.run(sink);
     if let Some(path) = key_file
         && let Some(dir) = path.parent()
     {
@@ -174,6 +176,7 @@ pub fn run_hardware(args: &RunArgs, path: &Path, duration_s: Option<f64>) -> Res
     );
     let options = options(args, duration_s, MissionArg::None);
     let stop = Arc::clone(&options.stop);
+    let fleet = super::fleet::join(&args.fleet)?;
     let runner = start(&header, &config, devices, options)?;
     let key_source = match (&config.operator.key, &config.operator.key_file) {
         (Some(_), _) => format!("the inline key of {}", path.display()),
@@ -185,22 +188,46 @@ pub fn run_hardware(args: &RunArgs, path: &Path, duration_s: Option<f64>) -> Res
         "operator link: listening on {addr}, key: {key_source}; drive it: drivebus teleop --target HOST:{} --key FILE",
         addr.port()
     );
-    let report = runner.run(sink(args, &header, stop)?).map_err(failed)?;
+    let sink = sink(args, &header, stop, fleet, &config, &runner)?;
+    let report = runner.run(sink).map_err(failed)?;
     finish(args, &header, &report)
 }
 
 /// Where the run's status goes: the live view with `--tui` (its q sets `stop`), else the status
-/// line.
-fn sink(
+/// line; published on the fleet too when the run joined one.
+fn sink<B, A, E>(
     args: &RunArgs,
     header: &str,
     stop: Arc<AtomicBool>,
-) -> Result<Box<dyn RunSink>, ToolError> {
-    Ok(if args.tui {
+    fleet: Option<drivebus_runtime::fleet::FleetMachine>,
+    config: &ForkliftConfig,
+    runner: &Runner<RealTime, B, A, E>,
+) -> Result<Box<dyn RunSink>, ToolError>
+where
+    B: CanBus + Send + 'static,
+    A: AnalogOut + 'static,
+    E: EncoderIn + 'static,
+{
+    let local: Box<dyn RunSink> = if args.tui {
         Box::new(RunView::open(header, stop)?)
     } else {
-        Box::new(StatusPrinter::new(args.status_hz))
-    })
+        Box::new(StatusPrinter::new(super::fleet::status_hz(
+            &args.fleet,
+            args.status_hz,
+        )))
+    };
+    match fleet {
+        None => Ok(local),
+        Some(machine) => super::fleet::attach(
+            machine,
+            &args.fleet,
+            config,
+            runner.bringup(),
+            runner.operator_inlet(),
+            &config.link_key().map_err(failed)?,
+            local,
+        ),
+    }
 }
 
 /// Say what runs, install the Ctrl-C handler, bring the machine up and print what came up.
