@@ -24,6 +24,8 @@
 //! * [`ascii::AsciiOdrive`]: the same axis operations over the ASCII protocol on any async byte
 //!   stream (serial port, pty), timeouts on every reply; [`WheelDrive`] is the one trait the
 //!   runtime drives a wheel through on either protocol.
+//! * [`ascii_link::AsciiWheelBus`]: the wheels' boards over ASCII as one CAN Simple bus, one link
+//!   thread per serial port, so the runtime's driver and cycle are the same on both protocols.
 //! * [`replay`]: run the driver against a recorded candump log, checking its frames byte for byte.
 //!
 //! ```text
@@ -45,6 +47,7 @@
 //! ```
 
 pub mod ascii;
+pub mod ascii_link;
 pub mod axis;
 pub mod clock;
 pub mod dispatcher;
