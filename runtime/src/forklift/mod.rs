@@ -1,6 +1,7 @@
 //! The forklift application, one folder per part of the architecture (docs/architecture.md):
 //!
-//! - [`config`]: the machine's TOML config, checked at load (with the CAN [`bus_budget`]);
+//! - [`config`]: the machine's TOML config, checked at load (with the CAN [`bus_budget`], or
+//!   the [`ascii_budget`] of the wheels' ASCII ports);
 //! - [`bringup`]: the devices a config names, brought to where a machine can run on them; it
 //!   returns the only value a machine can be built from;
 //! - [`machine`]: one control cycle of the whole machine (where a frame becomes a value for
@@ -11,6 +12,7 @@
 //!   [`hardware`]: a real machine's devices;
 //! - [`runner`]: the one runner that brings a machine up, runs it on a clock and reports.
 
+pub mod ascii_budget;
 pub mod bringup;
 pub mod bus_budget;
 pub mod config;

@@ -90,7 +90,9 @@ pub enum AsciiConfigError {
         node: u8,
     },
     /// A `[[can.node]]` is on no port.
-    #[error("ascii: [[can.node]] id {node} is on no [[ascii.port]] (fix: add it to its board's nodes)")]
+    #[error(
+        "ascii: [[can.node]] id {node} is on no [[ascii.port]] (fix: add it to its board's nodes)"
+    )]
     NodeMissing {
         /// The node id.
         node: u8,

@@ -6,6 +6,7 @@
 //!
 //! The commented example for a real machine is `tools/examples/forklift.toml`.
 
+mod ascii;
 mod check;
 mod detection;
 mod lift_io;
@@ -21,6 +22,7 @@ use std::path::{Path, PathBuf};
 use serde::Deserialize;
 use thiserror::Error;
 
+pub use ascii::{AsciiConfigError, AsciiLinkKind, AsciiPort, AsciiWheels};
 pub use detection::{DetectionBounds, MAX_LOSS_DETECTION_MS, RS422_WORKER_TICK};
 pub use problem::{Bound, ConfigProblem};
 pub use readable::readable;
@@ -31,6 +33,7 @@ pub use sections::{
     WheelGains, WheelPosition,
 };
 
+use super::ascii_budget::{self, AsciiBudgetError, PortLoad};
 use super::bus_budget::{self, BusBudgetError, BusLoad};
 use crate::control::lift_loop::LiftLoopParams;
 use crate::control::wheel_loop::WheelLoopParams;
@@ -110,6 +113,28 @@ pub enum ConfigError {
         /// The arithmetic.
         source: BusBudgetError,
     },
+    /// The `[ascii]` table does not fit the wheel bus's nodes.
+    #[error("{path}:{line}: {source}", path = path.display())]
+    Ascii {
+        /// The config file.
+        path: PathBuf,
+        /// 1-based line of the `[ascii]` table (or the port's).
+        line: usize,
+        /// What is wrong.
+        source: AsciiConfigError,
+    },
+    /// An ODrive ASCII port would be loaded above the limit.
+    #[error("{path}:{line}: ascii.port[{port}]: {source}", path = path.display())]
+    AsciiBudget {
+        /// The config file.
+        path: PathBuf,
+        /// 1-based line of the port's `[[ascii.port]]` table.
+        line: usize,
+        /// The port's index in `ascii.port`.
+        port: usize,
+        /// The arithmetic.
+        source: AsciiBudgetError,
+    },
 }
 
 fn check_text(
@@ -151,6 +176,10 @@ pub struct ForkliftConfig {
     pub bus_load_limit_pct: f64,
     /// The CAN buses with their ODrive nodes (`[[can]]`).
     pub can: Vec<CanBus>,
+    /// The wheels over the ODrive ASCII protocol instead of CAN (`[ascii]`, one
+    /// `[[ascii.port]]` per board): the first `[[can]]` table still names the nodes.
+    #[serde(default)]
+    pub ascii: Option<AsciiWheels>,
     /// The RS-422 line to the MR-J4 amplifiers (`[serial]`).
     pub serial: SerialLine,
     /// The lift's fast command and encoder I/O (`[lift_io]`).
@@ -244,7 +273,26 @@ impl ForkliftConfig {
                 related,
             }
         })?;
-        for (bus, b) in config.can.iter().enumerate() {
+        if let (Some(ascii), Some(wheels)) = (&config.ascii, config.can.first()) {
+            ascii.check(wheels).map_err(|source| ConfigError::Ascii {
+                path: origin.to_path_buf(),
+                line: places.find("ascii").line,
+                source,
+            })?;
+            config
+                .ascii_loads()
+                .map_err(|source| ConfigError::AsciiBudget {
+                    path: origin.to_path_buf(),
+                    line: places
+                        .find(&format!("ascii.port[{}]", source.load.port))
+                        .line,
+                    port: source.load.port,
+                    source,
+                })?;
+        }
+        // Over ASCII the first bus carries no CAN traffic: its budget is the ports'.
+        let skip = usize::from(config.ascii.is_some());
+        for (bus, b) in config.can.iter().enumerate().skip(skip) {
             bus_budget::check_bus(b, config.rates.wheel_loop_hz, config.bus_load_limit_pct)
                 .map_err(|source| ConfigError::BusBudget {
                     path: origin.to_path_buf(),
@@ -263,12 +311,36 @@ impl ForkliftConfig {
         detection::bounds(self)
     }
 
-    /// The worst-case load of every CAN bus, refused above [`Self::bus_load_limit_pct`].
+    /// The worst-case load of every CAN bus, refused above [`Self::bus_load_limit_pct`]
+    /// (over ASCII, every bus but the first: the wheels' ports are [`Self::ascii_loads`]).
     pub fn bus_loads(&self) -> Result<Vec<BusLoad>, BusBudgetError> {
         self.can
             .iter()
+            .skip(usize::from(self.ascii.is_some()))
             .map(|bus| {
                 bus_budget::check_bus(bus, self.rates.wheel_loop_hz, self.bus_load_limit_pct)
+            })
+            .collect()
+    }
+
+    /// The worst-case load of every ODrive ASCII port (none without `[ascii]`), refused above
+    /// `ascii.link_load_limit_pct`.
+    pub fn ascii_loads(&self) -> Result<Vec<PortLoad>, AsciiBudgetError> {
+        let (Some(ascii), Some(wheels)) = (&self.ascii, self.can.first()) else {
+            return Ok(Vec::new());
+        };
+        ascii
+            .ports
+            .iter()
+            .enumerate()
+            .map(|(i, port)| {
+                ascii_budget::check_port(
+                    i,
+                    port,
+                    wheels,
+                    self.rates.wheel_loop_hz,
+                    ascii.link_load_limit_pct,
+                )
             })
             .collect()
     }
@@ -376,6 +448,8 @@ impl ForkliftConfig {
     }
 }
 
+#[cfg(test)]
+mod ascii_tests;
 #[cfg(test)]
 mod refusals;
 #[cfg(test)]
