@@ -13,6 +13,7 @@
 //! |---|---|---|---|
 //! | `EstopCommand` | emergency | the datagram's cycle | `e-stop pressed by the operator (datagram seq 42)` |
 //! | `AxisError` | emergency | the heartbeat's cycle | `axis node 1: error word 0x00000100` |
+//! | `WheelLinkError` | emergency | the cycle after the link thread counted it (ASCII wheels, while running) | `axis node 2: ODrive ASCII link error (a garbled, dropped or unanswered line; 1 on its board so far)` |
 //! | `AmplifierAlarm` | emergency | one status poll + one cycle | `amplifier station 1: alarm AL.16` |
 //! | `SyncError` | emergency | the cycle the carriers part | `lift sync error 2.31 mm beyond the limit 2.00 mm` |
 //! | `OverrunFault` | controlled | the late cycle | `cycle overrun: started 1.503 s late (task 0, limit 50.0 ms)` |

@@ -44,6 +44,15 @@ pub enum StopReason {
         /// The axis error word as reported (heartbeat or Get_Error).
         error_word: u32,
     },
+    /// A wheel board's serial link (ODrive ASCII) garbled or dropped characters, left a query
+    /// unanswered, answered with an error line or failed, while the machine ran: what reached
+    /// the drives and what they reported can no longer be trusted.
+    WheelLinkError {
+        /// CAN node id of the board's first axis.
+        node: u8,
+        /// The board's link errors so far.
+        errors: u64,
+    },
     /// An axis was out of CLOSED_LOOP_CONTROL for longer than the arm timeout while running
     /// (idled by someone else, or it never came back after enable).
     AxisDisarmed {
@@ -151,6 +160,7 @@ impl StopReason {
             }
             StopReason::HeartbeatStale { .. }
             | StopReason::AxisError { .. }
+            | StopReason::WheelLinkError { .. }
             | StopReason::AxisDisarmed { .. }
             | StopReason::AmplifierAlarm { .. }
             | StopReason::AmplifierSilent { .. }
@@ -166,6 +176,7 @@ impl StopReason {
         match self {
             StopReason::HeartbeatStale { .. } => "heartbeat_stale",
             StopReason::AxisError { .. } => "axis_error",
+            StopReason::WheelLinkError { .. } => "wheel_link_error",
             StopReason::AxisDisarmed { .. } => "axis_disarmed",
             StopReason::AmplifierAlarm { .. } => "amplifier_alarm",
             StopReason::AmplifierSilent { .. } => "amplifier_silent",
@@ -193,6 +204,10 @@ impl fmt::Display for StopReason {
             StopReason::AxisError { node, error_word } => {
                 write!(f, "axis node {node}: error word 0x{error_word:08X}")
             }
+            StopReason::WheelLinkError { node, errors } => write!(
+                f,
+                "axis node {node}: ODrive ASCII link error (a garbled, dropped or unanswered line; {errors} on its board so far)"
+            ),
             StopReason::AxisDisarmed {
                 node,
                 state,

@@ -57,10 +57,33 @@ pub struct AsciiFaults {
     pub stdout_noise: bool,
 }
 
-/// The ASCII mock: a board and its line handler.
+impl AsciiFaults {
+    /// What goes on the wire for `reply` through these faults (the delay aside): nothing when
+    /// silent or when there is no reply, garbage, an endless line, or the reply after noise.
+    pub fn reply_bytes(&self, reply: &[u8]) -> Option<Vec<u8>> {
+        if self.silent || reply.is_empty() {
+            return None;
+        }
+        let mut bytes = Vec::new();
+        if self.stdout_noise {
+            bytes.extend_from_slice(b"axis0: motor armed\r\n");
+        }
+        if self.garbled_replies {
+            bytes.extend_from_slice(b"0.1234 5.6789*1\r\n");
+        } else if self.endless_replies {
+            bytes.extend(std::iter::repeat_n(b'7', 300));
+        } else {
+            bytes.extend_from_slice(reply);
+        }
+        Some(bytes)
+    }
+}
+
+/// The ASCII mock: a board and its line handler (the board on no CAN bus, [`NullBus`], unless
+/// it was taken from elsewhere with [`AsciiMock::on_board`]).
 #[derive(Debug)]
-pub struct AsciiMock {
-    board: MockOdrive<NullBus>,
+pub struct AsciiMock<B: CanBus = NullBus> {
+    board: MockOdrive<B>,
     /// Faults in force.
     pub faults: AsciiFaults,
     /// Lines handled.
@@ -77,20 +100,32 @@ fn push(out: &mut Vec<u8>, reply: &Reply<'_>, checksum: bool) {
 impl AsciiMock {
     /// A mock board (its CAN node ids are irrelevant here; axis N is the N-th axis).
     pub fn new(cfg: MockConfig) -> Self {
+        Self::on_board(MockOdrive::new(NullBus, cfg))
+    }
+}
+
+impl<B: CanBus> AsciiMock<B> {
+    /// The ASCII side of an existing board (a plant's, also on its CAN bus), no faults.
+    pub fn on_board(board: MockOdrive<B>) -> Self {
         Self {
-            board: MockOdrive::new(NullBus, cfg),
+            board,
             faults: AsciiFaults::default(),
             lines: 0,
         }
     }
 
+    /// The board back.
+    pub fn into_board(self) -> MockOdrive<B> {
+        self.board
+    }
+
     /// The board.
-    pub fn board(&self) -> &MockOdrive<NullBus> {
+    pub fn board(&self) -> &MockOdrive<B> {
         &self.board
     }
 
     /// The board, mutable (step it, raise errors).
-    pub fn board_mut(&mut self) -> &mut MockOdrive<NullBus> {
+    pub fn board_mut(&mut self) -> &mut MockOdrive<B> {
         &mut self.board
     }
 
@@ -474,22 +509,11 @@ where
                 }
             }
             for (reply, faults) in replies {
-                if faults.silent || reply.is_empty() {
+                let Some(bytes) = faults.reply_bytes(&reply) else {
                     continue;
-                }
+                };
                 if !faults.reply_delay.is_zero() {
                     tokio::time::sleep(faults.reply_delay).await;
-                }
-                let mut bytes = Vec::new();
-                if faults.stdout_noise {
-                    bytes.extend_from_slice(b"axis0: motor armed\r\n");
-                }
-                if faults.garbled_replies {
-                    bytes.extend_from_slice(b"0.1234 5.6789*1\r\n");
-                } else if faults.endless_replies {
-                    bytes.extend(std::iter::repeat_n(b'7', 300));
-                } else {
-                    bytes.extend_from_slice(&reply);
                 }
                 if io.write_all(&bytes).await.is_err() {
                     return;

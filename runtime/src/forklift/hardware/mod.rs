@@ -12,12 +12,16 @@
 //!   is refused: the machine's lift loop commands volts (torque mode, docs/control.md §4) and no pulse
 //!   train is wired to it.
 //!
+//! - the wheels' ODrive ASCII ports ([`ascii`]) when the config has `[ascii]` instead of CAN
+//!   wheels.
+//!
 //! Every failure is a [`HardwareError`] naming the device and the fix.
 //!
 //! [`LineFraming`]: drivebus_drivers::serial::LineFraming
 //! [`LinkSettings`]: drivebus_drivers::mrj4::settings::LinkSettings
 //! [`SerialLink`]: drivebus_drivers::mrj4::SerialLink
 
+pub mod ascii;
 pub mod can;
 pub mod lift_io;
 pub mod line;

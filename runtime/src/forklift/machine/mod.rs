@@ -48,6 +48,7 @@ use std::sync::Arc;
 use drivebus_drivers::can::CanBus;
 use drivebus_drivers::mrj4::io::{AnalogOut, EncoderIn};
 use drivebus_drivers::odrive::OdriveBus;
+use drivebus_drivers::odrive::ascii_link::AsciiLinkHealth;
 use drivebus_protocol::odrive::can::{AxisState, NodeId};
 use thiserror::Error;
 
@@ -175,6 +176,8 @@ pub struct Machine<B: CanBus, A: AnalogOut, E: EncoderIn> {
     lift_watch: LiftEncoderWatch,
     started_s: f64,
     ident: Option<ident::IdentSession>,
+    wheel_link: Option<Arc<AsciiLinkHealth>>,
+    wheel_link_seen: [u64; WHEELS],
 }
 
 impl<B: CanBus, A: AnalogOut, E: EncoderIn> Machine<B, A, E> {
@@ -240,8 +243,26 @@ impl<B: CanBus, A: AnalogOut, E: EncoderIn> Machine<B, A, E> {
             lift_watch: params.lift_encoder_watch(now_s),
             started_s: now_s,
             ident: None,
+            wheel_link: None,
+            wheel_link_seen: [0; WHEELS],
             params,
         })
+    }
+
+    /// Watch the wheels' ODrive ASCII link counters (wheels over `[ascii]`): a new link error
+    /// while the machine runs is an emergency stop
+    /// ([`StopReason::WheelLinkError`](crate::safety::StopReason::WheelLinkError)); the errors
+    /// counted before this call are not.
+    pub fn watch_wheel_link(&mut self, health: Arc<AsciiLinkHealth>) {
+        for (seen, (_, board)) in self.wheel_link_seen.iter_mut().zip(health.boards()) {
+            *seen = board.errors();
+        }
+        self.wheel_link = Some(health);
+    }
+
+    /// The wheels' ODrive ASCII link counters, when the wheels run over ASCII.
+    pub fn wheel_link(&self) -> Option<&Arc<AsciiLinkHealth>> {
+        self.wheel_link.as_ref()
     }
 
     /// The servo hand-over with the slow side.

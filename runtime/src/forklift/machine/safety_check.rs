@@ -1,6 +1,7 @@
 //! Step 2 of the cycle, safety first: what the inputs showed becomes the stop machine's
 //! observations (axis errors, amplifier alarms, the sync error, a late start, the arm timeout,
-//! stale wheel feedback, stale lift encoders, a silent amplifier, the operator's command), and
+//! stale wheel feedback, stale lift encoders, a silent amplifier, a wheel link error, the
+//! operator's command), and
 //! the stop machine decides what the outputs may be.
 
 use drivebus_drivers::can::CanBus;
@@ -25,6 +26,7 @@ impl<B: CanBus, A: AnalogOut, E: EncoderIn> Machine<B, A, E> {
         let limit_s = self.lift_watch.limit_s();
         let obs = Observations {
             axis_error: inputs.axis_error,
+            wheel_link_error: self.wheel_link_error(tick.before),
             amplifier_alarm: self.alarms.as_ref().and_then(|a| a.first()),
             sync_error_mm: self.lift_mm[0] - self.lift_mm[1],
             overrun,
@@ -50,6 +52,22 @@ impl<B: CanBus, A: AnalogOut, E: EncoderIn> Machine<B, A, E> {
             }
         }
         out
+    }
+
+    /// The first board (in config order) whose ASCII link counted new errors since the last
+    /// cycle, as `(its first node, errors so far)`, reported only while the machine runs; the
+    /// count is taken in every state, so errors while stopped are counted, never acted on.
+    fn wheel_link_error(&mut self, before: StopState) -> Option<(u8, u64)> {
+        let health = self.wheel_link.as_ref()?;
+        let mut first = None;
+        for (seen, (nodes, board)) in self.wheel_link_seen.iter_mut().zip(health.boards()) {
+            let errors = board.errors();
+            if errors > *seen && first.is_none() {
+                first = nodes.first().map(|n| (n.get(), errors));
+            }
+            *seen = errors;
+        }
+        first.filter(|_| before == StopState::Running)
     }
 
     /// The amplifier whose newest status answer is the oldest, when that is beyond the limit:

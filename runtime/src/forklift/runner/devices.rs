@@ -11,10 +11,12 @@ use drivebus_drivers::mrj4::io::iio_dac::IioDac;
 use drivebus_drivers::mrj4::io::simulated::{SimAnalogOut, SimEncoderIn};
 use drivebus_drivers::mrj4::io::{AnalogOut, EncoderIn};
 use drivebus_drivers::mrj4::settings::Mrj4Settings;
+use drivebus_drivers::odrive::ascii_link::{AsciiLinkError, AsciiLinkHealth, AsciiWheelBus};
 use drivebus_drivers::odrive::{Clock, OdriveBus};
 use drivebus_protocol::odrive::can::Dialect;
 
 use crate::forklift::config::ForkliftConfig;
+use crate::forklift::hardware::ascii::open_wheel_link;
 use crate::forklift::hardware::{Hardware, Rs422Line};
 use crate::forklift::plant::PlantDevices;
 use crate::forklift::slow_side::LineMedium;
@@ -38,6 +40,9 @@ pub struct Devices<B: CanBus, A: AnalogOut, E: EncoderIn> {
     pub medium: LineMedium,
     /// The MR-J4 facts drivebus assumes (PA01 codes, electronic gear), checked at bring-up.
     pub mrj4: Mrj4Settings,
+    /// The wheels' ODrive ASCII link counters when the wheels run over `[ascii]` (the machine
+    /// stops on a new link error while it runs); `None` on CAN.
+    pub wheel_link: Option<Arc<AsciiLinkHealth>>,
 }
 
 fn dialect_of(config: &ForkliftConfig) -> Dialect {
@@ -60,7 +65,36 @@ impl<S: CanBus> Devices<S, SimAnalogOut, SimEncoderIn> {
             line: devices.line,
             medium: devices.medium,
             mrj4: config.mrj4.clone(),
+            wheel_link: None,
         }
+    }
+}
+
+impl Devices<AsciiWheelBus, SimAnalogOut, SimEncoderIn> {
+    /// A plant's devices with the wheels over ODrive ASCII (`config` has `[ascii]`): the ODrive
+    /// driver on the wheel link to the plant's boards at `ports` (their pseudo-terminals, board
+    /// by board), stamping with the plant's clock; no bus monitor (there is no CAN bus).
+    pub fn from_ascii_plant<S: CanBus>(
+        devices: PlantDevices<S>,
+        config: &ForkliftConfig,
+        ports: &[std::path::PathBuf],
+    ) -> Result<Self, AsciiLinkError> {
+        let bus = open_wheel_link(config, Some(ports))?.ok_or_else(|| AsciiLinkError::Nodes {
+            path: std::path::PathBuf::from("[ascii]"),
+            problem: "the config has no [ascii] table".into(),
+        })?;
+        let wheel_link = Some(bus.health());
+        Ok(Self {
+            odrive: OdriveBus::new(bus, dialect_of(config), Arc::clone(&devices.clock)),
+            clock: devices.clock,
+            monitor: None,
+            lift_out: devices.lift_out,
+            lift_in: devices.lift_in,
+            line: devices.line,
+            medium: devices.medium,
+            mrj4: config.mrj4.clone(),
+            wheel_link,
+        })
     }
 }
 
@@ -84,6 +118,7 @@ impl Devices<SocketCanBus, IioDac, CounterEncoder> {
             line: hardware.line,
             medium: LineMedium::Serial,
             mrj4,
+            wheel_link: None,
         })
     }
 }

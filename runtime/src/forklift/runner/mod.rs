@@ -254,6 +254,7 @@ impl<K: RunClock, B: CanBus, A: AnalogOut, E: EncoderIn> Runner<K, B, A, E> {
             }) as Box<dyn FnMut(AmplifierEvent) + Send>
         };
         let drivers_clock = Arc::clone(&devices.clock);
+        let wheel_link = devices.wheel_link;
         let parts = BringupParts {
             odrive: devices.odrive,
             lift_out: devices.lift_out,
@@ -268,7 +269,10 @@ impl<K: RunClock, B: CanBus, A: AnalogOut, E: EncoderIn> Runner<K, B, A, E> {
         let bringup = up.report();
         let (axes, stations) = (up.axes().to_vec(), up.stations().to_vec());
         let cycle_hz = params.cycle_hz;
-        let machine = Machine::new(params, up, composition.mailbox)?;
+        let mut machine = Machine::new(params, up, composition.mailbox)?;
+        if let Some(health) = wheel_link {
+            machine.watch_wheel_link(health);
+        }
         let (status_tx, status_rx) = sync_channel(STATUS_QUEUE);
         let sample_s = options
             .duration

@@ -144,6 +144,10 @@ impl From<crate::operator::Commands> for OperatorFlags {
 pub struct Observations {
     /// An axis with a non-zero error word: `(node, error word)`.
     pub axis_error: Option<(u8, u32)>,
+    /// A wheel board's serial link (ODrive ASCII) with new link errors while the machine runs:
+    /// `(first node of the board, link errors so far)`. The caller reports it only while the
+    /// machine runs; stopped, the errors are only counted.
+    pub wheel_link_error: Option<(u8, u64)>,
     /// An amplifier with an alarm: `(station, alarm code)`.
     pub amplifier_alarm: Option<(u8, u16)>,
     /// The lift sync error (carrier 1 - carrier 2), mm.
@@ -326,7 +330,8 @@ impl StopMachine {
     }
 
     /// The first cause present now. In this order: the operator's e-stop and the causes the
-    /// drives report or the lift's measurements show (axis error, amplifier alarm, sync error),
+    /// drives report or the lift's measurements show (axis error, wheel link error, amplifier
+    /// alarm, sync error),
     /// then an overrun, then the causes measured as ages (heartbeat, arming, wheel feedback,
     /// lift encoder, amplifier status), then the operator link's deadman.
     ///
@@ -340,6 +345,9 @@ impl StopMachine {
         }
         if let Some((node, error_word)) = obs.axis_error {
             return Some(StopReason::AxisError { node, error_word });
+        }
+        if let Some((node, errors)) = obs.wheel_link_error {
+            return Some(StopReason::WheelLinkError { node, errors });
         }
         if let Some((station, alarm_code)) = obs.amplifier_alarm {
             return Some(StopReason::AmplifierAlarm {

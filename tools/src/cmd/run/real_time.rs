@@ -10,11 +10,13 @@ use std::sync::atomic::AtomicBool;
 use std::time::Duration;
 
 use drivebus_drivers::can::{CanBus, CanIface};
+use drivebus_drivers::mrj4::io::simulated::{SimAnalogOut, SimEncoderIn};
 use drivebus_drivers::mrj4::io::{AnalogOut, EncoderIn};
+use drivebus_drivers::odrive::ascii_link::AsciiWheelBus;
 use drivebus_runtime::forklift::config::ForkliftConfig;
 use drivebus_runtime::forklift::hardware::{self, HardwareOptions};
 use drivebus_runtime::forklift::plant::SimFaults;
-use drivebus_runtime::forklift::plant::real_time::{self as plant, PlantBus};
+use drivebus_runtime::forklift::plant::real_time::{self as plant, PlantBus, PlantSocket};
 use drivebus_runtime::forklift::runner::{
     Devices, OPERATOR_RATE_HZ, RealTime, RunOptions, Runner, install_sigint,
 };
@@ -84,6 +86,11 @@ pub fn run_sim(args: &RunArgs, duration_s: Option<f64>) -> Result<(), ToolError>
         // The machine's bus is that one now: the report and can.log name it.
         iface.bus_name().clone_into(&mut bus.interface);
     }
+    if config.ascii.is_some() && iface.is_some() {
+        return Err(ToolError::Usage(
+            "--iface names a CAN bus: this config's wheels run over ODrive ASCII ([ascii]), on the mocks' pseudo-terminals".into(),
+        ));
+    }
     let mission = args.mission.unwrap_or(MissionArg::Both);
     let (bus, bus_name) = match iface {
         Some(iface @ CanIface::SocketCan(_)) => {
@@ -104,18 +111,31 @@ pub fn run_sim(args: &RunArgs, duration_s: Option<f64>) -> Result<(), ToolError>
     };
     let (plant, devices) = plant::start(&config, bus, SimFaults::default()).map_err(failed)?;
     let pty = devices.line.port.display().to_string();
-    let devices = Devices::from_plant(devices, &config);
-    let header = format!(
-        "simulated forklift in real time: 4 mock ODrive axes on {bus_name}, 2 mock MR-J4 on {pty}, mission {}, {}",
-        super::mission_name(mission),
-        length(duration_s)
-    );
-    let runner = start(
-        &header,
-        &config,
-        devices,
-        options(args, duration_s, mission),
-    )?;
+    let wheels = |bus_name: &str| {
+        format!(
+            "simulated forklift in real time: 4 mock ODrive axes on {bus_name}, 2 mock MR-J4 on {pty}, mission {}, {}",
+            super::mission_name(mission),
+            length(duration_s)
+        )
+    };
+    let options = options(args, duration_s, mission);
+    let (header, runner) = if config.ascii.is_some() {
+        let ports: Vec<String> = plant
+            .ascii_ports()
+            .iter()
+            .map(|p| p.display().to_string())
+            .collect();
+        let header = wheels(&format!("ODrive ASCII ports {}", ports.join(", ")));
+        let devices =
+            Devices::from_ascii_plant(devices, &config, plant.ascii_ports()).map_err(failed)?;
+        let runner = start(&header, &config, devices, options)?;
+        (header, AnyRunner::Ascii(Box::new(runner)))
+    } else {
+        let header = wheels(&bus_name);
+        let devices = Devices::from_plant(devices, &config);
+        let runner = start(&header, &config, devices, options)?;
+        (header, AnyRunner::Can(Box::new(runner)))
+    };
     let addr = runner.operator_socket();
     let key_file = if mission == MissionArg::None {
         let path = demo_key_file(&config)?;
@@ -135,7 +155,11 @@ pub fn run_sim(args: &RunArgs, duration_s: Option<f64>) -> Result<(), ToolError>
         );
         None
     };
-    let result = runner.run(Box::new(StatusPrinter::new(args.status_hz)));
+    let sink = Box::new(StatusPrinter::new(args.status_hz));
+    let result = match runner {
+        AnyRunner::Can(r) => r.run(sink),
+        AnyRunner::Ascii(r) => r.run(sink),
+    };
     if let Some(path) = key_file
         && let Some(dir) = path.parent()
     {
@@ -144,6 +168,23 @@ pub fn run_sim(args: &RunArgs, duration_s: Option<f64>) -> Result<(), ToolError>
     let report = result.map_err(failed)?;
     drop(plant);
     finish(args, &header, &report)
+}
+
+/// The simulated machine's runner with its wheels on CAN or over ODrive ASCII.
+enum AnyRunner {
+    /// On the plant's CAN bus.
+    Can(Box<Runner<RealTime, PlantSocket, SimAnalogOut, SimEncoderIn>>),
+    /// Over ODrive ASCII on the mocks' pseudo-terminals.
+    Ascii(Box<Runner<RealTime, AsciiWheelBus, SimAnalogOut, SimEncoderIn>>),
+}
+
+impl AnyRunner {
+    fn operator_socket(&self) -> std::net::SocketAddr {
+        match self {
+            AnyRunner::Can(r) => r.operator_socket(),
+            AnyRunner::Ascii(r) => r.operator_socket(),
+        }
+    }
 }
 
 /// The real machine of `--config`.

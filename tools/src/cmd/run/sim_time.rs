@@ -18,6 +18,11 @@ use crate::error::ToolError;
 /// write) the report.
 pub fn run(args: &RunArgs, duration_s: f64) -> Result<(), ToolError> {
     let config = super::simulated_config(args)?;
+    if config.ascii.is_some() {
+        return Err(ToolError::Usage(
+            "--sim-time runs the wheels on the simulated CAN bus only: this config's wheels run over ODrive ASCII ([ascii]); run it on real time (drop --sim-time), where the mocks answer on pseudo-terminals".into(),
+        ));
+    }
     let mission = args.mission.unwrap_or(MissionArg::Both);
     if mission == MissionArg::None {
         return Err(ToolError::Usage(

@@ -95,6 +95,7 @@ impl Rig {
             line,
             medium,
             mrj4,
+            wheel_link,
         } = Devices::from_plant(devices, config);
         let encoders = [EncoderFault::default(), EncoderFault::default()];
         let [master, slave] = lift_in;
@@ -117,6 +118,7 @@ impl Rig {
             line,
             medium,
             mrj4,
+            wheel_link,
         };
         let run = RigRunner::bring_up(config, plant, devices, RunOptions::default()).expect("up");
         Self {

@@ -28,7 +28,12 @@
 //!
 //! The plant does not switch the amplifiers on: the runner's slow side does servo-on over
 //! RS-422, as on a real machine.
+//!
+//! With `[ascii]` in the config the boards are also served over the ODrive ASCII protocol,
+//! each on its own pseudo-terminal ([`RealTimePlant::ascii_ports`]; a third thread): the
+//! runner's wheel link opens those paths as the boards' serial ports.
 
+mod ascii;
 mod physics;
 mod serial;
 mod socket;
@@ -42,7 +47,7 @@ use std::time::Duration;
 use drivebus_drivers::can::CanIface;
 use drivebus_drivers::odrive::{Clock, MonotonicClock};
 use drivebus_drivers::sim::mrj4::{MockLine, MockStation, StationHandle};
-use drivebus_drivers::sim::odrive::{FaultAction, InjectedError, MockOdrive};
+use drivebus_drivers::sim::odrive::{AsciiFaults, FaultAction, InjectedError, MockOdrive};
 use drivebus_protocol::mrj4::alarm::AlarmNo;
 use drivebus_protocol::odrive::can::NodeId;
 
@@ -93,6 +98,7 @@ pub struct RealTimePlant {
     clock: MonotonicClock,
     physics: Option<JoinHandle<()>>,
     line: LineServer,
+    ascii: Option<ascii::AsciiServer>,
 }
 
 /// Start the plant for `config` on `bus` with `faults` applied before anything runs.
@@ -135,6 +141,7 @@ pub fn start_with(
     rs422.port.clone_from(&server.path);
     // One clock for the boards and the driver: the boards' time zero is now.
     let clock = MonotonicClock::new();
+    let board_count = boards.len();
     let shared = Arc::new(Shared::new(boards, line, couplings));
     let physics_shared = Arc::clone(&shared);
     let mut plant = RealTimePlant {
@@ -143,7 +150,14 @@ pub fn start_with(
         clock,
         physics: None,
         line: server,
+        ascii: None,
     };
+    if config.ascii.is_some() {
+        plant.ascii = Some(ascii::AsciiServer::start(
+            Arc::clone(&plant.shared),
+            board_count,
+        )?);
+    }
     let physics = std::thread::Builder::new()
         .name("plant-physics".into())
         .spawn(move || physics::run(&physics_shared, clock, tick))
@@ -190,6 +204,26 @@ impl RealTimePlant {
     /// The pseudo-terminal path the runner opens for the RS-422 line.
     pub fn line_path(&self) -> &Path {
         &self.line.path
+    }
+
+    /// The pseudo-terminal of each board's ODrive ASCII port, board by board (empty without
+    /// `[ascii]` in the config).
+    pub fn ascii_ports(&self) -> &[std::path::PathBuf] {
+        self.ascii.as_ref().map_or(&[], |a| a.paths.as_slice())
+    }
+
+    /// Set the ASCII faults of the board carrying `node` (garbled replies, silence, delays).
+    pub fn set_ascii_faults(&self, node: u8, faults: AsciiFaults) -> Result<(), PlantError> {
+        let n = NodeId::new(node).map_err(|_| PlantError::UnknownNode(node))?;
+        let board = lock(&self.shared.boards)
+            .iter()
+            .position(|b| b.axis(n).is_some())
+            .ok_or(PlantError::UnknownNode(node))?;
+        let ascii = self.ascii.as_ref().ok_or(PlantError::UnknownNode(node))?;
+        if let Some(f) = lock(&ascii.faults).get_mut(board) {
+            *f = faults;
+        }
+        Ok(())
     }
 
     /// How the physics thread kept time so far.
@@ -256,6 +290,10 @@ impl RealTimePlant {
         }
         let physics_panicked = self.physics.take().is_some_and(|t| t.join().is_err());
         let line_panicked = self.line.stop();
+        let ascii_panicked = self.ascii.as_mut().is_some_and(ascii::AsciiServer::stop);
+        if ascii_panicked {
+            return Err(PlantError::Panicked("ODrive ASCII"));
+        }
         if physics_panicked {
             return Err(PlantError::Panicked("physics"));
         }

@@ -1,4 +1,5 @@
 //! The one runner on both clocks.
 
 mod real_time;
+mod real_time_ascii;
 mod sim_time;

@@ -29,23 +29,23 @@ use crate::safety::{SafetyEvent, StopKind, StopReason};
 type LiveRun = Runner<RealTime, PlantSocket, SimAnalogOut, SimEncoderIn>;
 
 /// The bound on every run (and so on every wait of these tests).
-const BOUND: Duration = Duration::from_secs(40);
+pub(super) const BOUND: Duration = Duration::from_secs(40);
 
 /// What the sink saw, in order.
 #[derive(Debug, Clone)]
-enum Seen {
+pub(super) enum Seen {
     Status(Box<RunStatus>),
     Event(RunEvent),
 }
 
-type Until = Box<dyn FnMut(&Seen) -> bool + Send>;
+pub(super) type Until = Box<dyn FnMut(&Seen) -> bool + Send>;
 
 /// Forwards everything to the test thread and stops the run once `until` says so.
-struct TestSink {
-    tx: Sender<Seen>,
-    stop: Arc<AtomicBool>,
-    reached: Arc<AtomicBool>,
-    until: Until,
+pub(super) struct TestSink {
+    pub(super) tx: Sender<Seen>,
+    pub(super) stop: Arc<AtomicBool>,
+    pub(super) reached: Arc<AtomicBool>,
+    pub(super) until: Until,
 }
 
 impl TestSink {
@@ -67,12 +67,12 @@ impl RunSink for TestSink {
     }
 }
 
-struct Running {
-    plant: RealTimePlant,
-    seen: Receiver<Seen>,
-    reached: Arc<AtomicBool>,
-    run: JoinHandle<Result<RunReport, RunError>>,
-    operator_addr: std::net::SocketAddr,
+pub(super) struct Running {
+    pub(super) plant: RealTimePlant,
+    pub(super) seen: Receiver<Seen>,
+    pub(super) reached: Arc<AtomicBool>,
+    pub(super) run: JoinHandle<Result<RunReport, RunError>>,
+    pub(super) operator_addr: std::net::SocketAddr,
 }
 
 /// A heartbeat is stale after this many 100 ms periods here (2 s; the built-in 3 is tested on
@@ -91,7 +91,7 @@ const ARM_TIMEOUT_MS: u32 = 2_000;
 const AMPLIFIER_ALARM_BOUND_MS: u32 = 5_000;
 
 /// The RS-422 master's reply-start timeout here, ms (docs/mrj4.md §2.6: 300 ms on a real line).
-const REPLY_START_TIMEOUT_MS: u64 = 1_500;
+pub(super) const REPLY_START_TIMEOUT_MS: u64 = 1_500;
 
 /// The built-in machine with its real-time liveness limits widened: the plant, the runner and
 /// the operator share one host, and a stall of that host (a few hundred ms on a loaded CI
@@ -100,7 +100,11 @@ const REPLY_START_TIMEOUT_MS: u64 = 1_500;
 /// counted (the overrun fault is tested on simulated time in sim_run). Each limit is tested at
 /// its built-in value on simulated time; here a test about one limit sets it itself.
 fn config() -> ForkliftConfig {
-    let mut config = builtin_config().expect("built-in config");
+    widened(builtin_config().expect("built-in config"))
+}
+
+/// `config` with the real-time liveness limits of [`config`] widened.
+pub(super) fn widened(mut config: ForkliftConfig) -> ForkliftConfig {
     config.safety.overrun_fault_ms = 0;
     config.safety.stale_heartbeat_periods = STALE_HEARTBEAT_PERIODS;
     config.safety.arm_timeout_ms = ARM_TIMEOUT_MS;
@@ -164,7 +168,7 @@ fn start_with(
 
 impl Running {
     /// Wait (bounded by the run's own duration) for an event matching `pred`.
-    fn wait_event(&self, what: &str, pred: impl Fn(&RunEvent) -> bool) -> RunEvent {
+    pub(super) fn wait_event(&self, what: &str, pred: impl Fn(&RunEvent) -> bool) -> RunEvent {
         let mut events = Vec::new();
         while let Ok(s) = self.seen.recv_timeout(BOUND) {
             if let Seen::Event(e) = s {
@@ -178,12 +182,12 @@ impl Running {
     }
 
     /// Let the run end (its `until`, or the bound) and return its report.
-    fn finish(self, what: &str) -> RunReport {
+    pub(super) fn finish(self, what: &str) -> RunReport {
         self.finish_with_plant(what).0
     }
 
     /// [`Self::finish`], keeping the plant to look at what the run left behind.
-    fn finish_with_plant(self, what: &str) -> (RunReport, RealTimePlant) {
+    pub(super) fn finish_with_plant(self, what: &str) -> (RunReport, RealTimePlant) {
         let report = self
             .run
             .join()
@@ -198,7 +202,7 @@ impl Running {
     }
 }
 
-fn is_safety(e: &RunEvent, want: impl Fn(&SafetyEvent) -> bool) -> bool {
+pub(super) fn is_safety(e: &RunEvent, want: impl Fn(&SafetyEvent) -> bool) -> bool {
     matches!(&e.kind, RunEventKind::Safety(s) if want(s))
 }
 
@@ -208,7 +212,7 @@ fn wheels_turning(seen: &Seen) -> bool {
 
 /// Until the wheels turn once the RS-422 worker has switched both amplifiers on: the worker
 /// does that beside the cycle after the enable, so the wheels may turn first.
-fn wheels_turning_with_both_servos_on() -> Until {
+pub(super) fn wheels_turning_with_both_servos_on() -> Until {
     let mut servo_on = [false; 2];
     Box::new(move |seen| {
         if let Seen::Event(RunEvent {

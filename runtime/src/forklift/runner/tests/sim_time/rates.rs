@@ -62,6 +62,7 @@ fn device_rates(wheel_hz: f64, lift_hz: f64, duration_s: f64) -> ([f64; 4], [f64
         line: devices.line,
         medium: devices.medium,
         mrj4: devices.mrj4,
+        wheel_link: devices.wheel_link,
     };
     let options = RunOptions {
         record_frames: Some(100_000),

@@ -1,0 +1,189 @@
+//! The runner on real time with the wheels over ODrive ASCII (`tools/examples/forklift-ascii.toml`):
+//! the plant's mock boards answer on pseudo-terminals, the wheel link opens them as serial ports.
+//! A mission turns the wheels; a board that garbles its replies or goes silent is a counted link
+//! error and an emergency stop. Bounded waits (the run's duration), assertions on what happened.
+
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+use std::sync::mpsc::channel;
+
+use drivebus_drivers::mrj4::io::simulated::{SimAnalogOut, SimEncoderIn};
+use drivebus_drivers::odrive::ascii_link::{AsciiLinkHealth, AsciiWheelBus};
+use drivebus_drivers::sim::odrive::AsciiFaults;
+
+use super::real_time::{
+    BOUND, REPLY_START_TIMEOUT_MS, Running, Seen, TestSink, Until, is_safety,
+    wheels_turning_with_both_servos_on, widened,
+};
+use crate::forklift::config::ForkliftConfig;
+use crate::forklift::plant::SimFaults;
+use crate::forklift::plant::real_time::{self, PlantBus};
+use crate::forklift::runner::{
+    self as sim_run, Devices, RealTime, RunEvent, RunEventKind, RunOptions, Runner,
+};
+use crate::safety::{SafetyEvent, StopKind, StopReason};
+
+/// The runner with the wheels over ASCII.
+type AsciiRun = Runner<RealTime, AsciiWheelBus, SimAnalogOut, SimEncoderIn>;
+
+const EXAMPLE: &str = include_str!("../../../../../tools/examples/forklift-ascii.toml");
+
+/// The ASCII example with the real-time limits widened as for the CAN runs, and the longest
+/// reply timeout (a stall of the shared host must not become a lost reply), on loopback.
+fn config() -> ForkliftConfig {
+    let mut config = widened(
+        ForkliftConfig::from_toml(EXAMPLE, std::path::Path::new("forklift-ascii.toml"))
+            .expect("the ASCII example loads"),
+    );
+    if let Some(ascii) = config.ascii.as_mut() {
+        ascii.reply_timeout_ms = 1000;
+    }
+    // Tests bind loopback, on a port of their own.
+    "127.0.0.1:0".clone_into(&mut config.operator.bind);
+    config
+}
+
+/// Start the plant and the machine over ASCII with the drive-and-lift mission, run until
+/// `until`; also returns the wheel link's counters.
+fn start(until: Until) -> (Running, Arc<AsciiLinkHealth>) {
+    let config = config();
+    let (plant, devices) =
+        real_time::start(&config, PlantBus::Virtual, SimFaults::default()).expect("plant");
+    assert_eq!(plant.ascii_ports().len(), 2, "a pseudo-terminal per board");
+    let mut devices =
+        Devices::from_ascii_plant(devices, &config, plant.ascii_ports()).expect("wheel link");
+    devices.line.settings.reply_start_timeout_ms = REPLY_START_TIMEOUT_MS;
+    let health = devices.wheel_link.clone().expect("the link's counters");
+    let stop = Arc::new(AtomicBool::new(false));
+    let options = RunOptions {
+        duration: Some(BOUND),
+        stop: Arc::clone(&stop),
+        mission: Some(Box::new(sim_run::drive_and_lift)),
+        ..RunOptions::default()
+    };
+    let live = AsciiRun::bring_up(&config, devices, options).expect("bring-up over ASCII");
+    let operator_addr = live.operator_socket();
+    let (tx, seen) = channel();
+    let reached = Arc::new(AtomicBool::new(false));
+    let sink = TestSink {
+        tx,
+        stop,
+        reached: Arc::clone(&reached),
+        until,
+    };
+    let run = std::thread::spawn(move || live.run(Box::new(sink)));
+    (
+        Running {
+            plant,
+            seen,
+            reached,
+            run,
+            operator_addr,
+        },
+        health,
+    )
+}
+
+fn emergency(e: &RunEvent) -> Option<StopReason> {
+    match &e.kind {
+        RunEventKind::Safety(SafetyEvent::Stopped(r)) if r.kind == StopKind::Emergency => {
+            Some(r.reason)
+        }
+        _ => None,
+    }
+}
+
+fn stopped(seen: &Seen) -> bool {
+    matches!(seen, Seen::Event(e) if emergency(e).is_some())
+}
+
+#[test]
+fn the_ascii_machine_brings_up_and_drives_on_mock_boards_over_ptys() {
+    let (running, health) = start(wheels_turning_with_both_servos_on());
+    running.wait_event("machine enabled", |e| {
+        is_safety(e, |s| *s == SafetyEvent::Enabled)
+    });
+    let (report, plant) =
+        running.finish_with_plant("both amplifiers were on and the wheels turned over ASCII");
+    assert!(report.bringup.ok);
+    assert!(
+        report
+            .bringup
+            .axes
+            .iter()
+            .all(|a| a.axis_state == "ClosedLoopControl"),
+        "{:?}",
+        report.bringup.axes
+    );
+    assert!(report.odometry.path_m > 0.0, "{:?}", report.odometry);
+    // The shutdown idled every axis over the link.
+    for node in 0..4u8 {
+        let id = drivebus_protocol::odrive::can::NodeId::new(node).expect("node id");
+        let state = plant
+            .with_board(node, |b| b.axis(id).map(|a| a.state()))
+            .expect("board");
+        assert_eq!(
+            state,
+            Some(drivebus_protocol::odrive::can::AxisState::Idle),
+            "node {node}"
+        );
+    }
+    let c = health.total();
+    assert!(c.replies > 0 && c.lines_sent > c.replies, "{c:?}");
+    assert_eq!(c.garbled, 0, "{c:?}");
+}
+
+/// Once the machine runs, break the link of the board carrying `node` with
+/// `faults`: the run ends in an emergency stop, whose reason is returned.
+fn broken_link(node: u8, faults: AsciiFaults) -> (StopReason, Arc<AsciiLinkHealth>) {
+    let (running, health) = start(Box::new(stopped));
+    running.wait_event("machine enabled", |e| {
+        is_safety(e, |s| *s == SafetyEvent::Enabled)
+    });
+    running
+        .plant
+        .set_ascii_faults(node, faults)
+        .expect("the board's faults");
+    let stop = running.wait_event("an emergency stop", |e| emergency(e).is_some());
+    running.finish("the emergency stop");
+    (emergency(&stop).expect("matched above"), health)
+}
+
+#[test]
+fn garbled_replies_are_a_counted_link_error_and_an_emergency_stop() {
+    let (reason, health) = broken_link(
+        2,
+        AsciiFaults {
+            garbled_replies: true,
+            ..AsciiFaults::default()
+        },
+    );
+    assert!(
+        matches!(reason, StopReason::WheelLinkError { node: 2, errors } if errors >= 1),
+        "{reason}"
+    );
+    let board = health.board(1).expect("board B").counts();
+    assert!(board.garbled >= 1, "{board:?}");
+    assert_eq!(health.board(0).expect("board A").counts().garbled, 0);
+}
+
+#[test]
+fn a_silent_board_is_an_emergency_stop() {
+    let (reason, health) = broken_link(
+        0,
+        AsciiFaults {
+            silent: true,
+            ..AsciiFaults::default()
+        },
+    );
+    // Its first unanswered query (1 s here) comes before its heartbeat goes stale (2 s).
+    assert!(
+        matches!(
+            reason,
+            StopReason::WheelLinkError { node: 0, .. }
+                | StopReason::HeartbeatStale { node: 0 | 1, .. }
+        ),
+        "{reason}"
+    );
+    assert!(health.board(0).expect("board A").counts().timeouts >= 1);
+}
