@@ -16,10 +16,13 @@ pub struct BoardHealth {
     io_errors: AtomicU64,
     coalesced: AtomicU64,
     queue_full: AtomicU64,
+    rounds: AtomicU64,
+    round_ns_sum: AtomicU64,
+    round_ns_max: AtomicU64,
 }
 
 /// A copy of one board's counters.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
 pub struct BoardCounts {
     /// Lines written.
     pub lines_sent: u64,
@@ -37,12 +40,27 @@ pub struct BoardCounts {
     pub coalesced: u64,
     /// Commands refused because the board's queue was full.
     pub queue_full: u64,
+    /// Feedback rounds timed: the queued commands written, then `f` of every axis answered.
+    pub rounds: u64,
+    /// Their total time, ns.
+    pub round_ns_sum: u64,
+    /// The longest, ns.
+    pub round_ns_max: u64,
 }
 
 impl BoardCounts {
     /// The link errors: garbled replies, timeouts, error lines and port failures.
     pub const fn errors(&self) -> u64 {
         self.garbled + self.timeouts + self.device_errors + self.io_errors
+    }
+
+    /// The mean feedback round, s (0 before the first).
+    pub fn round_mean_s(&self) -> f64 {
+        if self.rounds == 0 {
+            0.0
+        } else {
+            self.round_ns_sum as f64 / self.rounds as f64 * 1e-9
+        }
     }
 }
 
@@ -75,6 +93,12 @@ impl BoardHealth {
     pub(crate) fn queue_full(&self) {
         add(&self.queue_full);
     }
+    pub(crate) fn round(&self, took: std::time::Duration) {
+        let ns = u64::try_from(took.as_nanos()).unwrap_or(u64::MAX);
+        add(&self.rounds);
+        self.round_ns_sum.fetch_add(ns, Ordering::Relaxed);
+        self.round_ns_max.fetch_max(ns, Ordering::Relaxed);
+    }
 
     /// The link errors so far (see [`BoardCounts::errors`]); lock-free, allocation-free.
     pub fn errors(&self) -> u64 {
@@ -96,6 +120,9 @@ impl BoardHealth {
             io_errors: l(&self.io_errors),
             coalesced: l(&self.coalesced),
             queue_full: l(&self.queue_full),
+            rounds: l(&self.rounds),
+            round_ns_sum: l(&self.round_ns_sum),
+            round_ns_max: l(&self.round_ns_max),
         }
     }
 }
@@ -140,6 +167,9 @@ impl AsciiLinkHealth {
                 io_errors: a.io_errors + b.io_errors,
                 coalesced: a.coalesced + b.coalesced,
                 queue_full: a.queue_full + b.queue_full,
+                rounds: a.rounds + b.rounds,
+                round_ns_sum: a.round_ns_sum + b.round_ns_sum,
+                round_ns_max: a.round_ns_max.max(b.round_ns_max),
             })
     }
 }

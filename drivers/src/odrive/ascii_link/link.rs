@@ -119,6 +119,7 @@ impl Board {
             while let Ok(c) = link.commands.try_recv() {
                 self.queue(c, link);
             }
+            let round_start = Instant::now();
             let commands = std::mem::take(&mut self.pending);
             for c in &commands {
                 let r = self.perform(od, c).await;
@@ -142,6 +143,7 @@ impl Board {
                     });
                     self.account(link, r);
                 }
+                self.health(link).round(round_start.elapsed());
             }
             if now >= self.next_state {
                 self.next_state = later(self.next_state, state, now);

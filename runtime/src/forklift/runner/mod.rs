@@ -57,7 +57,9 @@ pub use operator::{
     OPERATOR_RATE_HZ, OperatorScript, drive_and_lift, lift_cycle, rectangle_drive,
 };
 pub use real_time::RealTime;
-pub use report::{DriverFigures, REPORT_SCHEMA, RunLabels, RunReport, ShutdownFigures};
+pub use report::{
+    DriverFigures, REPORT_SCHEMA, RunLabels, RunReport, ShutdownFigures, WheelLinkFigures,
+};
 pub use sigint::install_sigint;
 pub use simulated_time::{NotWithin, SimRunner, SimTime};
 pub use status::{CycleStatus, QuietSink, RunSink, RunStatus, StatusSide};
@@ -487,6 +489,7 @@ fn report<B: CanBus, A: AnalogOut, E: EncoderIn>(
         },
         link: ending.link,
         rs422: common.rs422.load(),
+        wheel_link: m.wheel_link().map(|h| WheelLinkFigures::of(h)),
         bus: BusFigures {
             bitrate_bps: common.bitrate_bps,
             frames: bus.map(|_| frames1.saturating_sub(frames0)),

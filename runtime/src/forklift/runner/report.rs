@@ -8,6 +8,7 @@
 use std::time::Duration;
 
 use drivebus_drivers::odrive::RxCounters;
+use drivebus_drivers::odrive::ascii_link::{AsciiLinkHealth, BoardCounts};
 use drivebus_protocol::CanFrame;
 use serde::Serialize;
 
@@ -57,6 +58,9 @@ pub struct RunReport {
     pub rs422: Rs422Counts,
     /// The CAN bus.
     pub bus: BusFigures,
+    /// The wheels' ODrive ASCII link, board by board (only when the wheels run over `[ascii]`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub wheel_link: Option<Vec<WheelLinkFigures>>,
     /// Odometry from the measured wheel speeds.
     pub odometry: OdometryFigures,
     /// The paper's lift figures from the measured carrier positions against the machine's lift
@@ -143,6 +147,39 @@ pub struct CountFigures {
     pub alarm_resets_requested: u64,
     /// Events no reader took in time.
     pub events_dropped: u64,
+}
+
+/// One board's ODrive ASCII link over the run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct WheelLinkFigures {
+    /// The node ids of its axes, axis0 first.
+    pub nodes: Vec<u8>,
+    /// Its counters (lines, replies, garbled, timeouts, error lines, port failures, coalesced
+    /// setpoints, full queues, feedback rounds).
+    pub counts: BoardCounts,
+    /// The mean feedback round (queued commands written, `f` of every axis answered), s.
+    pub round_mean_s: f64,
+    /// The longest feedback round, s.
+    pub round_max_s: f64,
+}
+
+impl WheelLinkFigures {
+    /// Every board of `health`.
+    pub fn of(health: &AsciiLinkHealth) -> Vec<Self> {
+        health
+            .boards()
+            .iter()
+            .map(|(nodes, h)| {
+                let counts = h.counts();
+                Self {
+                    nodes: nodes.iter().map(|n| n.get()).collect(),
+                    counts,
+                    round_mean_s: counts.round_mean_s(),
+                    round_max_s: counts.round_ns_max as f64 * 1e-9,
+                }
+            })
+            .collect()
+    }
 }
 
 /// The CAN bus.

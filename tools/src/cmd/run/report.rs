@@ -210,6 +210,25 @@ pub fn render(header: &str, r: &RunReport, shown_live: bool) -> String {
         b.driver.events_shown,
         d.events_dropped
     );
+    for w in r.wheel_link.iter().flatten() {
+        let c = &w.counts;
+        let _ = writeln!(
+            t,
+            "wheel link (ODrive ASCII) nodes {:?}: {} lines sent, {} replies; garbled {}, timeouts {}, error lines {}, port failures {}; {} setpoints replaced by newer, {} full queues; feedback round mean {:.3} ms, max {:.3} ms ({} rounds)",
+            w.nodes,
+            c.lines_sent,
+            c.replies,
+            c.garbled,
+            c.timeouts,
+            c.device_errors,
+            c.io_errors,
+            c.coalesced,
+            c.queue_full,
+            w.round_mean_s * 1e3,
+            w.round_max_s * 1e3,
+            c.rounds
+        );
+    }
     let l = &r.link;
     let _ = writeln!(
         t,
