@@ -200,6 +200,13 @@ pub fn run_hardware(args: &RunArgs, path: &Path, duration_s: Option<f64>) -> Res
         ));
     }
     let config = ForkliftConfig::load(path).map_err(failed)?;
+    if config.ascii.is_some() {
+        return Err(failed(format!(
+            "{}: wheels over ODrive ASCII ([ascii]) run on the simulated machine only so far (drivebus run --sim-config {}); the hardware runner opens CAN wheel buses",
+            path.display(),
+            path.display()
+        )));
+    }
     let hw_options = HardwareOptions::for_config(&config);
     let hw = hardware::open(&config, &hw_options).map_err(failed)?;
     let iface = config
