@@ -24,6 +24,8 @@
 //! * [`ascii::AsciiOdrive`]: the same axis operations over the ASCII protocol on any async byte
 //!   stream (serial port, pty), timeouts on every reply; [`WheelDrive`] is the one trait the
 //!   runtime drives a wheel through on either protocol.
+//! * [`ascii_link::AsciiWheelBus`]: the wheels' boards over ASCII as one CAN Simple bus, one link
+//!   thread per serial port, so the runtime's driver and cycle are the same on both protocols.
 //! * [`replay`]: run the driver against a recorded candump log, checking its frames byte for byte.
 //! * [`errors`]: every error word of an axis by name, over CAN ([`read_errors_can`]) or ASCII
 //!   ([`AsciiOdrive::read_errors`]); [`config`]: the configuration by property path, over ASCII or
@@ -48,6 +50,7 @@
 //! ```
 
 pub mod ascii;
+pub mod ascii_link;
 pub mod axis;
 pub mod clock;
 pub mod config;

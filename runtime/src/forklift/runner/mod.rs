@@ -57,7 +57,9 @@ pub use operator::{
     OPERATOR_RATE_HZ, OperatorScript, drive_and_lift, lift_cycle, rectangle_drive,
 };
 pub use real_time::RealTime;
-pub use report::{DriverFigures, REPORT_SCHEMA, RunLabels, RunReport, ShutdownFigures};
+pub use report::{
+    DriverFigures, REPORT_SCHEMA, RunLabels, RunReport, ShutdownFigures, WheelLinkFigures,
+};
 pub use sigint::install_sigint;
 pub use simulated_time::{NotWithin, SimRunner, SimTime};
 pub use status::{CycleStatus, QuietSink, RunSink, RunStatus, StatusSide};
@@ -254,6 +256,7 @@ impl<K: RunClock, B: CanBus, A: AnalogOut, E: EncoderIn> Runner<K, B, A, E> {
             }) as Box<dyn FnMut(AmplifierEvent) + Send>
         };
         let drivers_clock = Arc::clone(&devices.clock);
+        let wheel_link = devices.wheel_link;
         let parts = BringupParts {
             odrive: devices.odrive,
             lift_out: devices.lift_out,
@@ -268,7 +271,10 @@ impl<K: RunClock, B: CanBus, A: AnalogOut, E: EncoderIn> Runner<K, B, A, E> {
         let bringup = up.report();
         let (axes, stations) = (up.axes().to_vec(), up.stations().to_vec());
         let cycle_hz = params.cycle_hz;
-        let machine = Machine::new(params, up, composition.mailbox)?;
+        let mut machine = Machine::new(params, up, composition.mailbox)?;
+        if let Some(health) = wheel_link {
+            machine.watch_wheel_link(health);
+        }
         let (status_tx, status_rx) = sync_channel(STATUS_QUEUE);
         let sample_s = options
             .duration
@@ -483,6 +489,7 @@ fn report<B: CanBus, A: AnalogOut, E: EncoderIn>(
         },
         link: ending.link,
         rs422: common.rs422.load(),
+        wheel_link: m.wheel_link().map(|h| WheelLinkFigures::of(h)),
         bus: BusFigures {
             bitrate_bps: common.bitrate_bps,
             frames: bus.map(|_| frames1.saturating_sub(frames0)),
