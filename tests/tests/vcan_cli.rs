@@ -265,7 +265,10 @@ fn scan_and_odrive_status_against_the_mock_boards() {
         "odrive status: {}",
         String::from_utf8_lossy(&out.stderr)
     );
-    assert!(text.starts_with("node 0: state IDLE error"), "{text}");
+    assert!(
+        text.starts_with("node 0: state IDLE  errors none"),
+        "{text}"
+    );
     assert!(text.contains("  pos "), "{text}");
     assert!(text.contains(" V "), "{text}");
     assert!(text.contains("fw "), "{text}");
@@ -287,7 +290,7 @@ fn scan_and_odrive_status_against_the_mock_boards() {
     );
     assert_eq!(text.trim(), "node 1: CLOSED_LOOP_CONTROL");
 
-    // A node nobody serves: the status says no heartbeat rather than hanging.
+    // A node nobody serves: the status fails within --timeout-ms rather than hanging.
     let out = run(&[
         "odrive",
         "--iface",
@@ -298,8 +301,10 @@ fn scan_and_odrive_status_against_the_mock_boards() {
         "300",
         "status",
     ]);
-    let text = String::from_utf8_lossy(&out.stdout);
-    assert!(text.starts_with("node 7: no heartbeat"), "{text}");
+    // A node that does not answer: one error line naming it, exit 3 (README "CLI reference").
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(3), "{err}");
+    assert!(err.contains("node 7"), "{err}");
 }
 
 /// The built-in simulated machine with settings a one-vCPU emulated guest can keep in real time:
