@@ -234,13 +234,7 @@ pub fn run(args: BusLoadArgs) -> Result<(), ToolError> {
             "--bitrate 0: give the bus bit rate in bit/s".into(),
         ));
     }
-    let rt = tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-        .map_err(|source| ToolError::Io {
-            what: "starting the tokio runtime".into(),
-            source,
-        })?;
+    let rt = crate::cmd::runtime()?;
     let (bus_text, filter) = iface::parse_filtered(&args.iface)?;
     let mut bus = iface::open(bus_text)?;
     let mut out = Stdout::stdout();

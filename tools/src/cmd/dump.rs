@@ -95,13 +95,7 @@ pub fn run(args: DumpArgs) -> Result<(), ToolError> {
         }
         None => None,
     };
-    let rt = tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-        .map_err(|source| ToolError::Io {
-            what: "starting the tokio runtime".to_owned(),
-            source,
-        })?;
+    let rt = crate::cmd::runtime()?;
     note!("drivebus dump: listening on {bus_text}");
     if args.dialect == DialectChoice::Auto {
         note!(

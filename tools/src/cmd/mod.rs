@@ -20,3 +20,16 @@ pub mod scan;
 pub mod sim;
 pub mod sim_odrive;
 pub mod teleop;
+
+use crate::error::ToolError;
+
+/// The single-threaded tokio runtime a command's device I/O runs on.
+pub fn runtime() -> Result<tokio::runtime::Runtime, ToolError> {
+    tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .map_err(|source| ToolError::Io {
+            what: "starting the tokio runtime".into(),
+            source,
+        })
+}

@@ -185,16 +185,6 @@ fn station_value(text: &str) -> Result<(u8, f64), String> {
     Ok((station, value))
 }
 
-fn runtime() -> Result<tokio::runtime::Runtime, ToolError> {
-    tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-        .map_err(|source| ToolError::Io {
-            what: "starting the async runtime".into(),
-            source,
-        })
-}
-
 /// The parameters `params` shows without names.
 const DEFAULT_PARAMS: [&str; 13] = [
     "PA01", "PA05", "PA06", "PA07", "PA10", "PA13", "PC12", "PC13", "PC20", "PC21", "PC37", "PC38",
@@ -231,7 +221,7 @@ pub fn run(args: Mrj4Args) -> Result<(), ToolError> {
             .unwrap_or(settings.link.reply_start_timeout_ms),
         ..settings.link.clone()
     };
-    runtime()?.block_on(async move {
+    crate::cmd::runtime()?.block_on(async move {
         let link = SerialLink::open(&port, framing, link_settings, settings.dialect.to_dialect())?;
         let amp = Amplifier::new(Arc::new(link), station);
         let n = station.number();
@@ -862,7 +852,7 @@ pub fn run_sim(args: SimMrj4Args) -> Result<(), ToolError> {
         stations.push(st);
         fast_io.push(io);
     }
-    runtime()?.block_on(async move {
+    crate::cmd::runtime()?.block_on(async move {
         let pair = pty_pair()?;
         let line = Arc::new(MockLine::new(stations));
         let list: Vec<String> = args.stations.iter().map(u8::to_string).collect();

@@ -88,13 +88,7 @@ async fn detect(
 /// Run `drivebus scan`.
 pub fn run(args: ScanArgs) -> Result<(), ToolError> {
     let window = Duration::from_millis(args.window_ms);
-    let rt = tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-        .map_err(|source| ToolError::Io {
-            what: "tokio runtime".into(),
-            source,
-        })?;
+    let rt = crate::cmd::runtime()?;
     rt.block_on(async move {
         let mut watch = iface::open(&args.iface)?;
         let mut detector = DialectDetector::new();

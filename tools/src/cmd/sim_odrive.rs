@@ -132,13 +132,7 @@ pub fn run(args: SimOdriveArgs) -> Result<(), ToolError> {
         .duration_s
         .map(|s| duration("--duration-s", s))
         .transpose()?;
-    let rt = tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-        .map_err(|source| ToolError::Io {
-            what: "tokio runtime".into(),
-            source,
-        })?;
+    let rt = crate::cmd::runtime()?;
     if let (Some(path), Some(cfg)) = (&args.endpoints_out, configs.first()) {
         let table =
             MockOdrive::new(drivebus_drivers::sim::odrive::NullBus, cfg.clone()).endpoints_json();

@@ -76,13 +76,7 @@ pub fn run(args: MonitorArgs) -> Result<(), ToolError> {
             "--bitrate 0: give the bus bit rate in bit/s".into(),
         ));
     }
-    let rt = tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-        .map_err(|source| ToolError::Io {
-            what: "starting the tokio runtime".into(),
-            source,
-        })?;
+    let rt = crate::cmd::runtime()?;
     terminal::require_terminal()?;
     let mut bus = iface::open(&args.iface)?;
     let mut view = Dashboard::new(

@@ -160,21 +160,11 @@ fn finite(what: &str, v: f32) -> Result<(), ToolError> {
     }
 }
 
-fn runtime() -> Result<tokio::runtime::Runtime, ToolError> {
-    tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-        .map_err(|source| ToolError::Io {
-            what: "tokio runtime".into(),
-            source,
-        })
-}
-
 /// Run `drivebus odrive`.
 pub fn run(args: OdriveArgs) -> Result<(), ToolError> {
     let timeout = Duration::from_millis(args.timeout_ms);
     let mut out = Report::new(args.json);
-    runtime()?.block_on(async {
+    crate::cmd::runtime()?.block_on(async {
         match &args.serial {
             Some(path) => ascii::run(&args, path, timeout, &mut out).await,
             None => {
