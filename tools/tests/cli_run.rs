@@ -47,6 +47,91 @@ fn run_json_has_lift_drive_and_timing_figures() {
     assert_eq!(physics["cycles"], 20_000);
 }
 
+/// The lift figures of `drivebus run --twin --mission lift --json` with `extra` arguments.
+fn twin_lift(extra: &[&str]) -> serde_json::Value {
+    let mut args = vec![
+        "run",
+        "--twin",
+        "--mission",
+        "lift",
+        "--duration",
+        "6",
+        "--json",
+    ];
+    args.extend_from_slice(extra);
+    let out = run(&args);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON document");
+    report["lift"].clone()
+}
+
+#[test]
+fn run_twin_draws_its_cycle_timing_from_a_real_time_runs_report() {
+    let dir = scratch("twin_timing_from");
+    std::fs::create_dir_all(&dir).unwrap();
+    // The lateness a real-time run on a loaded VM measured (its report's `timing`), with a
+    // tail of cycles started milliseconds late.
+    let lateness =
+        r#"{"p50_ns": 15359, "p99_ns": 1441791, "p999_ns": 9437183, "max_ns": 36425052}"#;
+    std::fs::write(
+        dir.join("metrics.json"),
+        format!(
+            r#"{{"schema": 1, "clock": "real time", "timing": {{"name": "machine cycle", "cycles": 22878, "lateness": {lateness}}}}}"#
+        ),
+    )
+    .unwrap();
+    let grid = twin_lift(&[]);
+    let measured = twin_lift(&["--timing-from", dir.to_str().unwrap()]);
+    let rms = |l: &serde_json::Value| l["rms_tracking_mm"][1].as_f64().expect("rms_tracking_mm");
+    // Late cycles hold the previous command and see the carriers later: the tracking error grows.
+    assert!(
+        rms(&measured) > rms(&grid),
+        "measured timing {measured} vs grid {grid}"
+    );
+    // The same report twice: the same draws.
+    assert_eq!(
+        measured,
+        twin_lift(&["--timing-from", dir.to_str().unwrap()])
+    );
+}
+
+#[test]
+fn run_twin_timing_from_refuses_a_missing_or_wrong_report_with_one_error_line() {
+    let missing = scratch("twin_timing_from_missing");
+    let _ = std::fs::remove_dir_all(&missing);
+    let out = run(&["run", "--twin", "--timing-from", missing.to_str().unwrap()]);
+    cli_support::assert_one_error_line(&out, &["--timing-from", "metrics.json"]);
+    assert_eq!(out.status.code(), Some(3));
+
+    let dir = scratch("twin_timing_from_simulated");
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(
+        dir.join("metrics.json"),
+        r#"{"schema": 1, "clock": "simulated time", "timing": {"lateness": {"p50_ns": 0, "p99_ns": 0, "p999_ns": 0, "max_ns": 0}}}"#,
+    )
+    .unwrap();
+    let out = run(&["run", "--twin", "--timing-from", dir.to_str().unwrap()]);
+    cli_support::assert_one_error_line(&out, &["--timing-from", "clock", "simulated time"]);
+    assert_eq!(out.status.code(), Some(2));
+
+    std::fs::write(
+        dir.join("metrics.json"),
+        "{\"schema\": 1, \"clock\": \"real time\"",
+    )
+    .unwrap();
+    let out = run(&["run", "--twin", "--timing-from", dir.to_str().unwrap()]);
+    cli_support::assert_one_error_line(&out, &["--timing-from", "not JSON"]);
+
+    // Only the twin takes it.
+    let out = run(&["run", "--sim-time", "--timing-from", dir.to_str().unwrap()]);
+    cli_support::assert_one_error_line(&out, &["--timing-from", "only the twin"]);
+    assert_eq!(out.status.code(), Some(2));
+}
+
 #[test]
 fn run_rejects_a_bad_load_with_one_error_line() {
     let out = run(&["run", "--twin", "--duration", "1", "--load", "60"]);

@@ -32,6 +32,14 @@ pub enum TwinError {
         /// What it must satisfy.
         why: &'static str,
     },
+    /// A run report (`metrics.json`) does not give the cycle lateness the twin can draw from.
+    #[error("run report: {key}: {why}")]
+    RunReport {
+        /// The key (or the document) that is missing or wrong.
+        key: &'static str,
+        /// What is wrong with it.
+        why: String,
+    },
     /// The supervision task stopped the run.
     #[error("supervision stopped the run at t = {time_s:.3} s: {reason}")]
     Supervision {

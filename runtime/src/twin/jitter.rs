@@ -9,6 +9,7 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+use super::error::TwinError;
 use crate::schedule::LogHistogram;
 
 /// Quantiles kept of a measured histogram.
@@ -60,6 +61,56 @@ impl CycleJitter {
             *slot = (q, ns as f64 * 1e-9);
         }
         Some(Self { points, len: 8 })
+    }
+
+    /// From a real-time run's report (`drivebus run --report DIR` writes it as
+    /// `DIR/metrics.json`, docs/json/run.md): the cycle task's measured start lateness,
+    /// `timing.lateness` `p50_ns`, `p99_ns`, `p999_ns` and `max_ns`. Refused, naming the key,
+    /// when the text is not JSON, is not a run report of the same `schema`, was not run on real
+    /// time (a simulated-time run and the twin run on the grid: their lateness is no
+    /// measurement), or lacks a percentile or gives one that is negative or decreasing.
+    pub fn from_run_report(json: &str) -> Result<Self, TwinError> {
+        let bad = |key: &'static str, why: String| TwinError::RunReport { key, why };
+        let doc: serde_json::Value = serde_json::from_str(json)
+            .map_err(|e| bad("metrics.json", format!("not JSON: {e}")))?;
+        let schema = crate::forklift::runner::REPORT_SCHEMA;
+        if doc["schema"].as_u64() != Some(u64::from(schema)) {
+            return Err(bad(
+                "schema",
+                format!(
+                    "{} (this build reads run reports of schema {schema})",
+                    doc["schema"]
+                ),
+            ));
+        }
+        if doc["clock"].as_str() != Some("real time") {
+            return Err(bad(
+                "clock",
+                format!(
+                    "{} (only a real-time run measures its cycles' lateness)",
+                    doc["clock"]
+                ),
+            ));
+        }
+        let lateness = &doc["timing"]["lateness"];
+        let mut p_us = [0.0; 4];
+        for (slot, key) in p_us
+            .iter_mut()
+            .zip(["p50_ns", "p99_ns", "p999_ns", "max_ns"])
+        {
+            *slot = lateness[key].as_f64().ok_or_else(|| {
+                bad(
+                    "timing.lateness",
+                    format!("{key} is {} (a number of ns expected)", lateness[key]),
+                )
+            })? * 1e-3;
+        }
+        Self::from_percentiles_us(p_us).ok_or_else(|| {
+            bad(
+                "timing.lateness",
+                format!("{lateness} (non-negative and non-decreasing p50 <= p99 <= p999 <= max expected)"),
+            )
+        })
     }
 
     /// The lateness at quantile `u` in [0, 1], s.
@@ -124,6 +175,49 @@ mod tests {
         assert!((q(0.99) - 100e-6).abs() < 5e-6, "{}", q(0.99));
         assert!(v.last().copied().unwrap() <= 3000e-6);
         assert!(CycleJitter::from_percentiles_us([5.0, 1.0, 2.0, 3.0]).is_none());
+    }
+
+    fn report(clock: &str, lateness: &str) -> String {
+        format!(
+            r#"{{"schema": {}, "clock": "{clock}", "timing": {{"name": "machine cycle", "lateness": {lateness}}}}}"#,
+            crate::forklift::runner::REPORT_SCHEMA
+        )
+    }
+
+    #[test]
+    fn a_real_time_run_report_gives_its_measured_lateness() {
+        let ok = report(
+            "real time",
+            r#"{"p50_ns": 15359, "p99_ns": 1441791, "p999_ns": 9437183, "max_ns": 36425052}"#,
+        );
+        let j = CycleJitter::from_run_report(&ok).unwrap();
+        assert!((j.max_s() - 36.425052e-3).abs() < 1e-12);
+        assert!((j.at_quantile_s(0.5) - 15.359e-6).abs() < 1e-12);
+        assert!((j.at_quantile_s(0.99) - 1441.791e-6).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_report_without_a_measured_lateness_is_refused_naming_the_key() {
+        let good = r#"{"p50_ns": 1, "p99_ns": 2, "p999_ns": 3, "max_ns": 4}"#;
+        let why = |text: &str| match CycleJitter::from_run_report(text) {
+            Err(TwinError::RunReport { key, why }) => format!("{key}: {why}"),
+            other => panic!("{other:?}"),
+        };
+        assert!(why("{ not json").starts_with("metrics.json: not JSON"));
+        assert!(why(&report("simulated time", good)).starts_with("clock: \"simulated time\""));
+        assert!(why(&report("twin", good)).starts_with("clock: \"twin\""));
+        let missing = why(&report(
+            "real time",
+            r#"{"p50_ns": 1, "p99_ns": 2, "max_ns": 4}"#,
+        ));
+        assert!(missing.contains("p999_ns is null"), "{missing}");
+        let decreasing = why(&report(
+            "real time",
+            r#"{"p50_ns": 5, "p99_ns": 2, "p999_ns": 3, "max_ns": 4}"#,
+        ));
+        assert!(decreasing.starts_with("timing.lateness: "), "{decreasing}");
+        let old = why(r#"{"schema": 999, "clock": "real time"}"#);
+        assert!(old.starts_with("schema: 999"), "{old}");
     }
 
     #[test]

@@ -206,6 +206,20 @@ pub fn run_mission_ready_at(
     seed: u64,
     ready_at_s: f64,
 ) -> Result<MissionReport, TwinError> {
+    run_mission_timed(mission, duration_s, seed, ready_at_s, CycleTiming::Grid)
+}
+
+/// [`run_mission_ready_at`] with the lift controller's cycles timed by `timing`: on the grid
+/// (as the simulated-time runner runs them, [`CycleTiming::Grid`]) or late by draws from a
+/// real-time run's measured lateness ([`CycleTiming::Measured`], `drivebus run --twin
+/// --timing-from DIR`).
+pub fn run_mission_timed(
+    mission: &Mission,
+    duration_s: f64,
+    seed: u64,
+    ready_at_s: f64,
+    timing: CycleTiming,
+) -> Result<MissionReport, TwinError> {
     let machine = crate::forklift::plant::builtin_config().map_err(|_| TwinError::Param {
         name: "built-in machine config",
         value: 0.0,
@@ -222,6 +236,7 @@ pub fn run_mission_ready_at(
         c.seed = seed;
         c.sim.seed = seed;
         c.ready_at_s = ready_at_s;
+        c.timing = timing;
         Ok(c)
     };
     let drive_cfg = || -> Result<DriveTwinConfig, TwinError> {

@@ -107,6 +107,11 @@ pub struct RunArgs {
     /// Run the digital twin of the paper's comparison.
     #[arg(long, conflicts_with_all = ["config", "iface"])]
     pub twin: bool,
+    /// With --twin: time the twin's lift cycles by the start lateness a real-time run measured,
+    /// read from that run's report folder (`DIR/metrics.json` of `drivebus run --report DIR`;
+    /// its `timing.lateness` percentiles). Without it the twin's cycles run on the grid.
+    #[arg(long, value_name = "DIR")]
+    pub timing_from: Option<std::path::PathBuf>,
     /// Lift loads `MASTER,SLAVE` in kg, of the twin and of the simulated machine (its `[sim]
     /// load_kg`; the paper's uneven case by default).
     #[arg(long, value_delimiter = ',', num_args = 1, default_value = "60,140")]
@@ -150,6 +155,12 @@ pub fn run(args: RunArgs) -> Result<(), ToolError> {
         return Err(ToolError::Usage(
             "--zenoh-*: the fleet runs on real time (the simulated machine or --config), not with --sim-time or --twin".into(),
         ));
+    }
+    if let (Some(dir), false) = (&args.timing_from, args.twin) {
+        return Err(ToolError::Usage(format!(
+            "--timing-from {}: only the twin (--twin) draws its cycle timing from a run's report",
+            dir.display()
+        )));
     }
     if args.twin {
         let d = duration_s(args.duration, Some(SIM_DURATION_S))?.unwrap_or(SIM_DURATION_S);

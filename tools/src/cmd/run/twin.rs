@@ -4,7 +4,7 @@
 
 use drivebus_runtime::control::sync::{CouplingGains, SyncStrategy};
 use drivebus_runtime::forklift::runner::REPORT_SCHEMA;
-use drivebus_runtime::twin::{self, Mission, MissionReport, experiment};
+use drivebus_runtime::twin::{self, CycleJitter, CycleTiming, Mission, MissionReport, experiment};
 
 use super::{MissionArg, RunArgs};
 use crate::cmd::output::{emit, note, to_json, write_out};
@@ -48,7 +48,19 @@ pub fn run(args: &RunArgs, duration_s: f64) -> Result<(), ToolError> {
             ));
         }
     };
-    let report = twin::run_mission(&mission, duration_s, args.seed)
+    let timing = match &args.timing_from {
+        Some(dir) => {
+            let jitter = measured_timing(dir)?;
+            note!(
+                "twin: lift cycles late by draws from the lateness measured in {} (max {:.1} us)",
+                dir.join("metrics.json").display(),
+                jitter.max_s() * 1e6
+            );
+            CycleTiming::Measured(jitter)
+        }
+        None => CycleTiming::Grid,
+    };
+    let report = twin::run_mission_timed(&mission, duration_s, args.seed, 0.0, timing)
         .map_err(|e| ToolError::Failed(e.to_string()))?;
     let doc = TwinDocument {
         schema: REPORT_SCHEMA,
@@ -68,6 +80,19 @@ pub fn run(args: &RunArgs, duration_s: f64) -> Result<(), ToolError> {
         note!("wrote metrics.json to {}", dir.display());
     }
     Ok(())
+}
+
+/// The cycle lateness a real-time run measured: `DIR/metrics.json` of `drivebus run --report
+/// DIR` (`--timing-from DIR`). A missing or unreadable file is an I/O error naming it; one that
+/// is not a real-time run report with its lateness percentiles is bad usage naming the key.
+fn measured_timing(dir: &std::path::Path) -> Result<CycleJitter, ToolError> {
+    let path = dir.join("metrics.json");
+    let text = std::fs::read_to_string(&path).map_err(|source| ToolError::Io {
+        what: format!("--timing-from: {}", path.display()),
+        source,
+    })?;
+    CycleJitter::from_run_report(&text)
+        .map_err(|e| ToolError::Usage(format!("--timing-from: {}: {e}", path.display())))
 }
 
 /// The human-readable report of one run.
