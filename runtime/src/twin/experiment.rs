@@ -33,9 +33,9 @@ pub const TUNING_SEED: u64 = 1;
 /// The default noise seed of the evaluation.
 pub const EVALUATION_SEED: u64 = 7;
 /// k1 chosen by [`tune`] over [`default_grid`] on [`TUNING_SEED`] (rerun: `drivebus sim lift --tune`).
-pub const TUNED_K1: f64 = 0.5;
+pub const TUNED_K1: f64 = 0.75;
 /// k2 chosen by [`tune`] over [`default_grid`] on [`TUNING_SEED`].
-pub const TUNED_K2: f64 = 1.0;
+pub const TUNED_K2: f64 = 1.25;
 
 /// A load condition of the paper's experiments.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]

@@ -25,7 +25,7 @@
 //! | `analog_offset_mv` | 5, -8 | uncompensated offset of each carrier's analog command path (DAC, cable, VC input) \[A\] |
 //! | `analog_noise_mv` | 2 | Gaussian noise on the analog command at the amplifier (standard deviation) \[A\] |
 //! | `analog_resolution_mv` | 4.883 | the controller's DAC step: a 12-bit output over +-10 V (the paper's myRIO) \[A\] |
-//! | `speed_loop_tuned_empty` | true | the amplifiers' speed loops were tuned with the carriers empty: their inertia estimate misses the load \[A\] |
+//! | `speed_loop_tuned_empty` | true | the amplifiers were tuned with the carriers empty: their inertia ratio estimate (Pr. PB06) misses the load, so the command model's torque feed-forward and the speed integral corner are the empty carrier's \[A\] |
 //! | `pallet_cm_height_m` | 0.25 | a load spanning both carriers (both loaded) on a pallet: its centre of mass above the forks \[A\] |
 //! | `pallet_fork_spacing_m` | 0.6 | the distance between the two carriers' forks (the 850 mm chassis) \[A\] |
 //! | `pallet_stiffness_n_per_mm` | 0 | an extra spring between the carriers (a pallet clamped to both); 0: resting on two forks |
@@ -37,6 +37,22 @@
 //! | `wheel_body_share` | 0.6 | with slip: the share of each wheel's identified inertia that is the body's \[A\] |
 //! | `wheel_traction_nm` | 1.5 | with slip: the wheel torque at which a wheel slips, N m of command \[A\] |
 //! | `wheel_slip_speed_m_s` | 0.01 | with slip: the slip speed at 76 % of the traction limit \[A\] |
+//!
+//! The amplifier behind each carrier (`[sim.plant.lift]`, besides `j_n`, `b_n`): its speed loop
+//! gain `speed_loop_gain_rad_s` is Pr. PB09 VG2, 823 rad/s by default (the parameter's initial
+//! value \[A\]); the loop responds at `VG2 / (1 + load to motor inertia ratio)`, 615 rad/s with an
+//! empty carrier and 403 rad/s with 140 kg on the HG-KR73 (docs/mrj4.md §5 "Speed loop gain":
+//! the manual's relation, and what the paper's identified 17 ms implies under each reading of
+//! how the rig's amplifiers were set); 0 makes the loop the identified response itself
+//! (59 rad/s). `carrier_mass_kg` 12 and `screw_inertia_kgm2` 3.5e-5 \[A\] complete the inertia.
+//!
+//! Not modelled, and why: the screw's, nut's and support bearings' axial compliance and the
+//! screw's lead error act between the motor and the carrier, after the motor encoder the
+//! controller reads (the paper's feedback too, docs/control.md §2), so the errors it measures see
+//! them only through the forces they cause: the carrier's acceleration force (under 8 N at
+//! 50 mm/s^2 and 152 kg) and an axial resonance far above the loops (the shaft alone, 16 mm
+//! with a 12.7 mm root over 0.3 m, is `A E / L` ≈ 87 N/um: 120 Hz with 152 kg \[A\]). Guide and
+//! seal friction are in `lift_friction_nm`.
 //!
 //! The pallet: resting on two forks it is statically determinate, so a height difference does not
 //! strain it; it tilts, and the load's weight moves toward the lower carrier by
@@ -129,12 +145,12 @@ pub struct LiftPlantSettings {
     pub carrier_mass_kg: f64,
     /// Inertia of each ball screw and coupling at the motor, kg m^2 \[A\].
     pub screw_inertia_kgm2: f64,
-    /// The amplifiers' speed loop (disturbance) bandwidth, rad/s: by default the MR-J4's speed
-    /// loop gain Pr. PB09 VG2 at its initial 823 rad/s \[A\] (the command follows the
-    /// identified model, the feedback rejects friction); 0: the identified speed response
-    /// `b_n / j_n` (about 59 rad/s, model and feedback alike: a soft loop that lets the
-    /// carriers stick and hunt at a hold).
-    pub speed_loop_bandwidth_rad_s: f64,
+    /// The amplifiers' speed loop gain Pr. PB09 VG2, rad/s: by default its initial 823 rad/s
+    /// \[A\]; the loop responds at `VG2 / (1 + load to motor inertia ratio)` (the command follows
+    /// the identified model, the feedback rejects friction and load); 0: the speed loop is the
+    /// identified speed response `b_n / j_n` (about 59 rad/s, model and feedback alike: a soft
+    /// loop that lets the carriers stick and hunt at a hold). docs/mrj4.md §5 "Speed loop gain".
+    pub speed_loop_gain_rad_s: f64,
 }
 
 impl Default for LiftPlantSettings {
@@ -146,7 +162,7 @@ impl Default for LiftPlantSettings {
             b_n: [PAPER_LIFT_B_N * 0.95 / 1.03, PAPER_LIFT_B_N * 1.08 / 0.96],
             carrier_mass_kg: LiftPlant::DEFAULT_CARRIER_MASS_KG,
             screw_inertia_kgm2: LiftPlant::DEFAULT_SCREW_INERTIA_KGM2,
-            speed_loop_bandwidth_rad_s: LiftPlant::DEFAULT_SPEED_LOOP_RAD_S,
+            speed_loop_gain_rad_s: LiftPlant::DEFAULT_SPEED_LOOP_GAIN_RAD_S,
         }
     }
 }
@@ -272,8 +288,8 @@ impl SimSettings {
             let mut p = LiftPlant::identified(l.j_n[i], l.b_n[i], loads_kg[i]);
             p.carrier_mass_kg = l.carrier_mass_kg;
             p.screw_inertia_kgm2 = l.screw_inertia_kgm2;
-            p.speed_loop_bandwidth_rad_s =
-                (l.speed_loop_bandwidth_rad_s > 0.0).then_some(l.speed_loop_bandwidth_rad_s);
+            p.speed_loop_gain_rad_s =
+                (l.speed_loop_gain_rad_s > 0.0).then_some(l.speed_loop_gain_rad_s);
             if e.enabled {
                 p.effects = LiftEffects {
                     friction_nm: e.lift_friction_nm[i],

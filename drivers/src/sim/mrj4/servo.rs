@@ -45,11 +45,13 @@ use crate::sim::physics::{Encoder, GaussianNoise, LiftEffects, LiftMechanics, Li
 /// Gains of the mock's loops (a plausible MR-J4 tuning, not manual values).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ServoTuning {
-    /// Speed loop (disturbance) bandwidth, rad/s; `None`: the plant's
-    /// ([`LiftPlant::speed_loop_bandwidth_rad_s`], by default the MR-J4's initial speed loop
-    /// gain Pr. PB09 VG2).
-    pub speed_bandwidth_rad_s: Option<f64>,
-    /// Speed loop integral corner as a fraction of the bandwidth.
+    /// Speed loop gain (Pr. PB09 VG2), rad/s; `None`: the plant's
+    /// ([`LiftPlant::speed_loop_gain_rad_s`], by default VG2's initial value).
+    pub speed_loop_gain_rad_s: Option<f64>,
+    /// Speed loop integral corner as a fraction of the loop's response as the amplifier reckons
+    /// it (`VG2 / (1 + its inertia ratio estimate)`): 1/4, a speed integral compensation (Pr.
+    /// PB10 VIC) of `4000 / response` ms, above the manual's guideline minimum of 2000 to 3000
+    /// over the response (docs/mrj4.md §5 "Speed loop gain").
     pub speed_integral_fraction: f64,
     /// Position loop gain, 1/s.
     pub position_gain_per_s: f64,
@@ -61,7 +63,7 @@ pub struct ServoTuning {
 impl Default for ServoTuning {
     fn default() -> Self {
         Self {
-            speed_bandwidth_rad_s: None,
+            speed_loop_gain_rad_s: None,
             speed_integral_fraction: 0.25,
             position_gain_per_s: 40.0,
             sample_period_ns: Servo::SAMPLE_PERIOD_NS,
@@ -346,13 +348,18 @@ impl Servo {
         let model_new = w_cmd + (model_old - w_cmd) * decay;
         self.model_speed_rad_s = model_new;
         let accel = (model_new - model_old) / h;
-        let bandwidth = self
+        // VG2 is the loop's gain on the motor's own inertia: with the load on, the loop responds
+        // at VG2 / (1 + load to motor inertia ratio) (docs/mrj4.md §5 "Speed loop gain").
+        let kp = match self
             .tuning
-            .speed_bandwidth_rad_s
-            .or(self.plant.speed_loop_bandwidth_rad_s)
-            .unwrap_or(1.0 / tau);
-        let kp = self.inertia_estimate_kgm2 * bandwidth;
-        let ki = kp * bandwidth * self.tuning.speed_integral_fraction;
+            .speed_loop_gain_rad_s
+            .or(self.plant.speed_loop_gain_rad_s)
+        {
+            Some(vg2) => self.settings.motor.rotor_inertia_kgm2 * vg2,
+            None => self.inertia_estimate_kgm2 / tau,
+        };
+        let response = kp / self.inertia_estimate_kgm2.max(1e-12);
+        let ki = kp * response * self.tuning.speed_integral_fraction;
         let err = model_old - w;
         let unclamped =
             self.inertia_estimate_kgm2 * accel + kp * err + self.speed_integral_nm + ki * err * h;

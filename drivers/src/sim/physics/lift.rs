@@ -103,11 +103,13 @@ pub struct LiftPlant {
     pub efficiency: f64,
     /// Stroke, mm (HR200: 100 mm).
     pub stroke_mm: f64,
-    /// The amplifier's speed loop (disturbance) bandwidth, rad/s: by default the MR-J4's speed
-    /// loop gain (Pr. PB09 VG2, [`LiftPlant::DEFAULT_SPEED_LOOP_RAD_S`]), while the command
-    /// follows the identified model; `None`: the identified speed response `1 / tau = b_n / j_n`
-    /// (model and feedback alike, a soft loop that hunts against the carriers' stiction).
-    pub speed_loop_bandwidth_rad_s: Option<f64>,
+    /// The amplifier's speed loop gain Pr. PB09 VG2, rad/s ([`LiftPlant::DEFAULT_SPEED_LOOP_GAIN_RAD_S`]):
+    /// its speed loop responds at `VG2 / (1 + load to motor inertia ratio)` (docs/mrj4.md §5
+    /// "Speed loop gain"), so the carrier, its load and the screw slow it; the command still
+    /// follows the identified model. `None`: the speed loop is the identified speed response
+    /// itself, `1 / tau = b_n / j_n` at the amplifier's inertia estimate (command and feedback
+    /// alike, a soft loop that lets the carriers stick and hunt at a hold).
+    pub speed_loop_gain_rad_s: Option<f64>,
     /// The effects on this carrier.
     pub effects: LiftEffects,
 }
@@ -118,11 +120,11 @@ impl LiftPlant {
     pub const DEFAULT_SCREW_INERTIA_KGM2: f64 = 3.5e-5;
     /// Default mass of a carrier (cast-iron fork arm and nut block), kg \[A\]: the paper gives none.
     pub const DEFAULT_CARRIER_MASS_KG: f64 = 12.0;
-    /// Default speed loop (disturbance) bandwidth of the amplifier, rad/s \[A\]: the MR-J4's
-    /// speed loop gain Pr. PB09 VG2 at its initial value, 823 rad/s (general knowledge of the
-    /// MR-J4-A manual, not in docs/mrj4.md). The command still follows the identified model
-    /// (the amplifier's model-following loop); the feedback rejects friction and load.
-    pub const DEFAULT_SPEED_LOOP_RAD_S: f64 = 823.0;
+    /// Default speed loop gain of the amplifier, Pr. PB09 VG2, rad/s \[A\]: the parameter's
+    /// initial value, 823 rad/s (general knowledge of the MR-J4-A manual, not on a page read;
+    /// docs/mrj4.md §5 "Speed loop gain"). With the HG-KR73 and an empty carrier (inertia ratio
+    /// 0.34) the speed loop responds at 615 rad/s, with 140 kg (1.04) at 403 rad/s.
+    pub const DEFAULT_SPEED_LOOP_GAIN_RAD_S: f64 = 823.0;
 
     /// The paper's model (`PAPER_LIFT_J_N`, `PAPER_LIFT_B_N`) with `load_kg`, no effects.
     pub fn paper(load_kg: f64) -> Self {
@@ -140,7 +142,7 @@ impl LiftPlant {
             lead_mm: 5.0,
             efficiency: 0.9,
             stroke_mm: 100.0,
-            speed_loop_bandwidth_rad_s: Some(Self::DEFAULT_SPEED_LOOP_RAD_S),
+            speed_loop_gain_rad_s: Some(Self::DEFAULT_SPEED_LOOP_GAIN_RAD_S),
             effects: LiftEffects::none(),
         }
     }

@@ -104,11 +104,11 @@ fn check_lift(l: &LiftPlantSettings) -> Result<(), ConfigProblem> {
          stays well below 0.01 kg m^2",
     )?;
     within(
-        "sim.plant.lift.speed_loop_bandwidth_rad_s",
-        l.speed_loop_bandwidth_rad_s,
+        "sim.plant.lift.speed_loop_gain_rad_s",
+        l.speed_loop_gain_rad_s,
         Bound::closed(0.0, MAX_SPEED_LOOP_RAD_S, "rad/s"),
-        "the amplifiers' speed loop bandwidth, 0 = the identified response b_n / j_n: the \
-         simulated amplifier steps at 0.25 ms, so at most 2000 rad/s",
+        "the amplifiers' speed loop gain (Pr. PB09 VG2), 0 = the identified response b_n / j_n: \
+         the simulated amplifier steps at 0.25 ms, so at most 2000 rad/s",
     )
 }
 
