@@ -9,8 +9,10 @@
 //! so `b_n = full scale / VCM`, and the speed loop's response is `tau`. The mock's speed loop is
 //! model following (Mitsubishi's "model adaptive control"): a reference model `1 / (tau s + 1)` of
 //! the speed command gives the model speed and acceleration, the torque is the acceleration times
-//! the amplifier's inertia estimate plus a PI on the model speed error (bandwidth `1 / tau` by
-//! default, integral corner a quarter of it), limited to the motor's maximum torque. With the
+//! the amplifier's inertia estimate plus a PI on the model speed error (proportional gain the
+//! speed loop gain VG2 times the rotor inertia, so the loop responds at `VG2 / (1 + load to motor
+//! inertia ratio)`, docs/mrj4.md §5 "Speed loop gain"; `1 / tau` when the plant has no VG2;
+//! integral corner a quarter of the response), limited to the motor's maximum torque. With the
 //! inertia estimate right and nothing but gravity on the carrier (held by the integrator), the
 //! motor follows the model exactly, so volts to angle is `1 / (j_n s^2 + b_n s)` whatever the
 //! load; friction, a wrong inertia estimate, the torque limit and the pallet are what make the
