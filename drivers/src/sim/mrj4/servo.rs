@@ -636,6 +636,56 @@ mod tests {
     }
 
     #[test]
+    fn the_speed_loop_responds_at_vg2_over_one_plus_the_inertia_ratio() {
+        // docs/mrj4.md §5: the loop's gain is VG2 on the rotor's inertia, so a force on the
+        // carrier (integral off) makes the motor droop at F r / (J_rotor VG2) whatever the load,
+        // approached with the time constant (1 + load to motor inertia ratio) / VG2.
+        let s = Mrj4Settings::default();
+        let vg2 = 823.0;
+        for load in [0.0, 140.0] {
+            let plant = LiftPlant::paper(load);
+            let mut sv = Servo::new(&s, &plant, 50.0);
+            sv.set_tuning(ServoTuning {
+                speed_loop_gain_rad_s: Some(vg2),
+                speed_integral_fraction: 0.0,
+                ..ServoTuning::default()
+            });
+            sv.settle_holding();
+            let p = ServoParams::speed_mode(Servo::vcm_rpm_for(&s, &plant));
+            let inputs = ServoInputs {
+                analog_v: 0.0,
+                st1: true,
+                ..on()
+            };
+            let force_n = 200.0;
+            sv.set_external_force_n(force_n);
+            let r_m = sv.mechanics().params().screw_radius_m();
+            let droop = force_n * r_m / (s.motor.rotor_inertia_kgm2 * vg2);
+            let tc_s = (1.0 + sv.load_to_motor_inertia_ratio()) / vg2;
+            // Find when the speed reaches 1 - 1/e of its droop, then let it settle.
+            let mut t63 = None;
+            for k in 1..=1000 {
+                assert_eq!(sv.step(1e-4, &inputs, &p), None);
+                if t63.is_none() && sv.mechanics().speed_rad_s() >= droop * (1.0 - (-1.0f64).exp())
+                {
+                    t63 = Some(f64::from(k) * 1e-4);
+                }
+            }
+            let w = sv.mechanics().speed_rad_s();
+            assert!(
+                (w - droop).abs() < 0.01 * droop,
+                "load {load}: {w} vs {droop} rad/s"
+            );
+            let t63 = t63.expect("the speed reached 63 % of its droop");
+            // The loop samples every 0.1 ms: within a sample and 10 %.
+            assert!(
+                (t63 - tc_s).abs() < 0.1 * tc_s + 1e-4,
+                "load {load}: {t63} s vs {tc_s} s"
+            );
+        }
+    }
+
+    #[test]
     fn the_loops_sample_the_same_instants_however_the_caller_steps() {
         // The twin steps by 100 us, the simulated machine by 250 us: with effects on (noise,
         // stick-slip, the DAC step) both reach the same state at each 500 us they share.
