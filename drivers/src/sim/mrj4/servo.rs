@@ -9,8 +9,10 @@
 //! so `b_n = full scale / VCM`, and the speed loop's response is `tau`. The mock's speed loop is
 //! model following (Mitsubishi's "model adaptive control"): a reference model `1 / (tau s + 1)` of
 //! the speed command gives the model speed and acceleration, the torque is the acceleration times
-//! the amplifier's inertia estimate plus a PI on the model speed error (bandwidth `1 / tau` by
-//! default, integral corner a quarter of it), limited to the motor's maximum torque. With the
+//! the amplifier's inertia estimate plus a PI on the model speed error (proportional gain the
+//! speed loop gain VG2 times the rotor inertia, so the loop responds at `VG2 / (1 + load to motor
+//! inertia ratio)`, docs/mrj4.md §5 "Speed loop gain"; `1 / tau` when the plant has no VG2;
+//! integral corner a quarter of the response), limited to the motor's maximum torque. With the
 //! inertia estimate right and nothing but gravity on the carrier (held by the integrator), the
 //! motor follows the model exactly, so volts to angle is `1 / (j_n s^2 + b_n s)` whatever the
 //! load; friction, a wrong inertia estimate, the torque limit and the pallet are what make the
@@ -45,11 +47,13 @@ use crate::sim::physics::{Encoder, GaussianNoise, LiftEffects, LiftMechanics, Li
 /// Gains of the mock's loops (a plausible MR-J4 tuning, not manual values).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ServoTuning {
-    /// Speed loop (disturbance) bandwidth, rad/s; `None`: the plant's
-    /// ([`LiftPlant::speed_loop_bandwidth_rad_s`], by default the MR-J4's initial speed loop
-    /// gain Pr. PB09 VG2).
-    pub speed_bandwidth_rad_s: Option<f64>,
-    /// Speed loop integral corner as a fraction of the bandwidth.
+    /// Speed loop gain (Pr. PB09 VG2), rad/s; `None`: the plant's
+    /// ([`LiftPlant::speed_loop_gain_rad_s`], by default VG2's initial value).
+    pub speed_loop_gain_rad_s: Option<f64>,
+    /// Speed loop integral corner as a fraction of the loop's response as the amplifier reckons
+    /// it (`VG2 / (1 + its inertia ratio estimate)`): 1/4, a speed integral compensation (Pr.
+    /// PB10 VIC) of `4000 / response` ms, above the manual's guideline minimum of 2000 to 3000
+    /// over the response (docs/mrj4.md §5 "Speed loop gain").
     pub speed_integral_fraction: f64,
     /// Position loop gain, 1/s.
     pub position_gain_per_s: f64,
@@ -61,7 +65,7 @@ pub struct ServoTuning {
 impl Default for ServoTuning {
     fn default() -> Self {
         Self {
-            speed_bandwidth_rad_s: None,
+            speed_loop_gain_rad_s: None,
             speed_integral_fraction: 0.25,
             position_gain_per_s: 40.0,
             sample_period_ns: Servo::SAMPLE_PERIOD_NS,
@@ -346,13 +350,18 @@ impl Servo {
         let model_new = w_cmd + (model_old - w_cmd) * decay;
         self.model_speed_rad_s = model_new;
         let accel = (model_new - model_old) / h;
-        let bandwidth = self
+        // VG2 is the loop's gain on the motor's own inertia: with the load on, the loop responds
+        // at VG2 / (1 + load to motor inertia ratio) (docs/mrj4.md §5 "Speed loop gain").
+        let kp = match self
             .tuning
-            .speed_bandwidth_rad_s
-            .or(self.plant.speed_loop_bandwidth_rad_s)
-            .unwrap_or(1.0 / tau);
-        let kp = self.inertia_estimate_kgm2 * bandwidth;
-        let ki = kp * bandwidth * self.tuning.speed_integral_fraction;
+            .speed_loop_gain_rad_s
+            .or(self.plant.speed_loop_gain_rad_s)
+        {
+            Some(vg2) => self.settings.motor.rotor_inertia_kgm2 * vg2,
+            None => self.inertia_estimate_kgm2 / tau,
+        };
+        let response = kp / self.inertia_estimate_kgm2.max(1e-12);
+        let ki = kp * response * self.tuning.speed_integral_fraction;
         let err = model_old - w;
         let unclamped =
             self.inertia_estimate_kgm2 * accel + kp * err + self.speed_integral_nm + ki * err * h;
@@ -623,6 +632,56 @@ mod tests {
                     "load {load}, t = {t}: {got} vs {exact}"
                 );
             }
+        }
+    }
+
+    #[test]
+    fn the_speed_loop_responds_at_vg2_over_one_plus_the_inertia_ratio() {
+        // docs/mrj4.md §5: the loop's gain is VG2 on the rotor's inertia, so a force on the
+        // carrier (integral off) makes the motor droop at F r / (J_rotor VG2) whatever the load,
+        // approached with the time constant (1 + load to motor inertia ratio) / VG2.
+        let s = Mrj4Settings::default();
+        let vg2 = 823.0;
+        for load in [0.0, 140.0] {
+            let plant = LiftPlant::paper(load);
+            let mut sv = Servo::new(&s, &plant, 50.0);
+            sv.set_tuning(ServoTuning {
+                speed_loop_gain_rad_s: Some(vg2),
+                speed_integral_fraction: 0.0,
+                ..ServoTuning::default()
+            });
+            sv.settle_holding();
+            let p = ServoParams::speed_mode(Servo::vcm_rpm_for(&s, &plant));
+            let inputs = ServoInputs {
+                analog_v: 0.0,
+                st1: true,
+                ..on()
+            };
+            let force_n = 200.0;
+            sv.set_external_force_n(force_n);
+            let r_m = sv.mechanics().params().screw_radius_m();
+            let droop = force_n * r_m / (s.motor.rotor_inertia_kgm2 * vg2);
+            let tc_s = (1.0 + sv.load_to_motor_inertia_ratio()) / vg2;
+            // Find when the speed reaches 1 - 1/e of its droop, then let it settle.
+            let mut t63 = None;
+            for k in 1..=1000 {
+                assert_eq!(sv.step(1e-4, &inputs, &p), None);
+                if t63.is_none() && sv.mechanics().speed_rad_s() >= droop * (1.0 - (-1.0f64).exp())
+                {
+                    t63 = Some(f64::from(k) * 1e-4);
+                }
+            }
+            let w = sv.mechanics().speed_rad_s();
+            assert!(
+                (w - droop).abs() < 0.01 * droop,
+                "load {load}: {w} vs {droop} rad/s"
+            );
+            let t63 = t63.expect("the speed reached 63 % of its droop");
+            // The loop samples every 0.1 ms: within a sample and 10 %.
+            assert!(
+                (t63 - tc_s).abs() < 0.1 * tc_s + 1e-4,
+                "load {load}: {t63} s vs {tc_s} s"
+            );
         }
     }
 
