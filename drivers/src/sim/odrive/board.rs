@@ -18,6 +18,7 @@ use super::faults::{FaultAction, InjectedError, TxFaults};
 use super::properties::PropertyTree;
 use crate::can::{BusEvent, CanBus};
 use crate::odrive::ManualClock;
+use crate::sim::catch_up::catch_up;
 
 /// Counters of what the mock did, for tests.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -223,17 +224,37 @@ impl<B: CanBus> MockOdrive<B> {
 
     /// Run the board up to simulated time `t` in fixed steps.
     pub fn step_to(&mut self, t: Duration) {
-        let step = if self.cfg.step.is_zero() {
-            super::config::DEFAULT_STEP
-        } else {
-            self.cfg.step
-        };
+        let step = self.step();
         while self.now.saturating_add(step) <= t && self.now < t {
             self.now = self.now.saturating_add(step);
             self.step_once(step);
         }
         if let Some(c) = &self.clock {
             c.set(self.now);
+        }
+    }
+
+    /// Run the board to `t` on real time, stepped every `tick` by a thread that may have been
+    /// stalled: of the time since the board's last step it integrates at most
+    /// [`MAX_CATCH_UP_TICKS`](crate::sim::catch_up::MAX_CATCH_UP_TICKS) ticks ([`catch_up`]), the time before is skipped (the axes do not
+    /// move through it, the host frames that arrived in it are handled at the first step
+    /// after it). Returns the time skipped, a whole number of internal steps.
+    pub fn catch_up_to(&mut self, t: Duration, tick: Duration) -> Duration {
+        let (_, lost) = catch_up(t.saturating_sub(self.now), tick);
+        let step = self.step();
+        let whole_steps = lost.as_nanos() / step.as_nanos().max(1);
+        let skipped = step.saturating_mul(u32::try_from(whole_steps).unwrap_or(u32::MAX));
+        self.now = self.now.saturating_add(skipped);
+        self.step_to(t);
+        skipped
+    }
+
+    /// The internal step.
+    fn step(&self) -> Duration {
+        if self.cfg.step.is_zero() {
+            super::config::DEFAULT_STEP
+        } else {
+            self.cfg.step
         }
     }
 
@@ -562,7 +583,81 @@ mod tests {
     use super::*;
     use crate::can::VirtualBus;
     use crate::sim::odrive::MockAxisConfig;
+    use drivebus_protocol::odrive::can::AxisState;
     use proptest::prelude::*;
+
+    /// A calibrated v0.5 board on `bus` with node 0 in closed-loop velocity control at
+    /// `vel_turns_s`, run for 1 s of simulated time.
+    fn spinning_board(bus: &VirtualBus, vel_turns_s: f32) -> MockOdrive<crate::can::VirtualSocket> {
+        let n0 = NodeId::new(0).unwrap();
+        let cfg = MockConfig::v05(n0, NodeId::new(1).unwrap()).map_axes(MockAxisConfig::calibrated);
+        let mut board = MockOdrive::new(bus.socket(), cfg);
+        let axis = board.axis_mut(n0).unwrap();
+        axis.request_state(AxisState::ClosedLoopControl, Duration::ZERO);
+        axis.handle(
+            &Message::SetInputVel {
+                vel_turns_s,
+                torque_ff_nm: 0.0,
+            },
+            Duration::ZERO,
+        );
+        board.step_to(Duration::from_secs(1));
+        board
+    }
+
+    #[test]
+    fn a_stalled_real_time_step_integrates_twenty_ticks_of_the_gap_and_skips_the_rest() {
+        let bus = VirtualBus::new("stall");
+        let mut host = bus.socket();
+        let n0 = NodeId::new(0).unwrap();
+        let tick = Duration::from_millis(1);
+        let mut board = spinning_board(&bus, 2.0);
+        assert_eq!(
+            board.axis(n0).unwrap().state(),
+            AxisState::ClosedLoopControl
+        );
+        let vel = board.axis(n0).unwrap().true_vel_turns_s();
+        assert!(vel > 1.5 && vel <= 2.0 + 1e-9, "{vel}");
+        // An on-time tick integrates all of its (short) gap.
+        assert_eq!(
+            board.catch_up_to(Duration::from_millis(1_003), tick),
+            Duration::ZERO
+        );
+        assert_eq!(board.now(), Duration::from_millis(1_003));
+        // The thread stalls for 5 s; the host reversed the wheel just before it ran again.
+        let before_turns = board.axis(n0).unwrap().wheel().angle_rad() / std::f64::consts::TAU;
+        let reverse = Codec::new(Dialect::V05)
+            .encode(
+                n0,
+                &Message::SetInputVel {
+                    vel_turns_s: -2.0,
+                    torque_ff_nm: 0.0,
+                },
+            )
+            .unwrap();
+        host.try_send(&reverse).unwrap();
+        let resumed = Duration::from_millis(6_003);
+        let skipped = board.catch_up_to(resumed, tick);
+        assert_eq!(board.now(), resumed);
+        assert_eq!(skipped, Duration::from_millis(5_000 - 20));
+        let moved_turns =
+            board.axis(n0).unwrap().wheel().angle_rad() / std::f64::consts::TAU - before_turns;
+        // 20 ms at no more than 2 turns/s: at most 0.04 turns, where integrating the gap with
+        // the reversed setpoint would have turned the wheel back by about 10 turns.
+        assert!(moved_turns.abs() <= 0.04 + 1e-9, "{moved_turns}");
+        assert!(board.axis(n0).unwrap().true_vel_turns_s() < 2.0);
+        // Simulated time (step_to) still integrates every step of a long advance: 5 s at no
+        // less than the speed reached after the first second.
+        let mut sim = spinning_board(&bus, 2.0);
+        let start_turns = sim.axis(n0).unwrap().wheel().angle_rad() / std::f64::consts::TAU;
+        sim.step_to(Duration::from_secs(6));
+        let sim_turns = sim.axis(n0).unwrap().wheel().angle_rad() / std::f64::consts::TAU;
+        let turned = sim_turns - start_turns;
+        assert!(
+            turned >= 5.0 * vel - 1e-6 && turned <= 10.0 + 1e-6,
+            "{turned}"
+        );
+    }
 
     proptest! {
         /// A mock board survives any host frame (NaN setpoints included) without panicking.

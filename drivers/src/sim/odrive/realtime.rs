@@ -36,7 +36,9 @@ pub fn spawn<B: CanBus + Send + 'static>(boards: Vec<MockOdrive<B>>) -> Realtime
             let elapsed = origin.elapsed();
             let mut g = lock(&shared);
             for (b, off) in g.iter_mut().zip(offsets.iter()) {
-                b.step_to(*off + elapsed);
+                // A stalled task loses board time instead of integrating all of it with the
+                // newest setpoint (`sim::catch_up`).
+                b.catch_up_to(*off + elapsed, TICK);
             }
         }
     });

@@ -4,8 +4,9 @@
 //! last tick, on absolute deadlines.
 //!
 //! A starved thread (a loaded host, an emulated guest) loses plant time rather than rewriting
-//! the past: a tick integrates the servos over at most [`MAX_CATCH_UP_TICKS`] ticks of the time
-//! since the last one. While the thread did not run, the controller read encoders that did not
+//! the past: a tick integrates the boards and the servos over at most [`MAX_CATCH_UP_TICKS`](drivebus_drivers::sim::catch_up::MAX_CATCH_UP_TICKS)
+//! ticks of the time since the last one (`drivebus_drivers::sim::catch_up`, the helper the
+//! mock boards' own real-time task uses too). While the thread did not run, the controller read encoders that did not
 //! move; integrating the whole gap afterwards would apply the last command, written at the end
 //! of the gap, over all of it, a motion nobody commanded (a hold's loops, fed frozen encoders,
 //! wind their commands up to the limit, and a 10 V command held over a 0.7 s gap moves a carrier
@@ -16,6 +17,7 @@ use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
 use drivebus_drivers::odrive::{Clock, MonotonicClock};
+use drivebus_drivers::sim::catch_up::catch_up;
 use drivebus_drivers::sim::mrj4::MockLine;
 use drivebus_drivers::sim::odrive::MockOdrive;
 
@@ -35,9 +37,6 @@ pub struct PhysicsStats {
     /// 20 ticks (`MAX_CATCH_UP_TICKS`).
     pub lost: Duration,
 }
-
-/// The most ticks of elapsed time one tick integrates the servos over.
-pub const MAX_CATCH_UP_TICKS: u32 = 20;
 
 /// What the physics thread and the plant handle share.
 #[derive(Debug)]
@@ -94,13 +93,6 @@ impl Shared {
     }
 }
 
-/// Of `elapsed` since the last tick, what the servos integrate and what is lost: at most
-/// [`MAX_CATCH_UP_TICKS`] ticks.
-fn catch_up(elapsed: Duration, tick: Duration) -> (Duration, Duration) {
-    let integrated = elapsed.min(tick.saturating_mul(MAX_CATCH_UP_TICKS));
-    (integrated, elapsed - integrated)
-}
-
 /// Run the physics every `tick` on `clock` until `shared.stop` is set.
 pub(crate) fn run(shared: &Shared, clock: MonotonicClock, tick: Duration) {
     let origin = Instant::now();
@@ -111,7 +103,6 @@ pub(crate) fn run(shared: &Shared, clock: MonotonicClock, tick: Duration) {
         shared.account(woke.saturating_duration_since(deadline), tick);
         let now = clock.now();
         let elapsed = now.saturating_sub(last);
-        let dt_s = elapsed.as_secs_f64();
         let (servo_dt, lost) = catch_up(elapsed, tick);
         if !lost.is_zero() {
             let ns = u64::try_from(lost.as_nanos()).unwrap_or(u64::MAX);
@@ -120,10 +111,10 @@ pub(crate) fn run(shared: &Shared, clock: MonotonicClock, tick: Duration) {
         {
             let mut boards = lock(&shared.boards);
             for b in boards.iter_mut() {
-                b.step_to(now);
+                b.catch_up_to(now, tick);
             }
-            // The chassis couples the wheels after they stepped.
-            lock(&shared.couplings).couple_wheels(&mut boards, dt_s);
+            // The chassis couples the wheels after they stepped, over the time they integrated.
+            lock(&shared.couplings).couple_wheels(&mut boards, servo_dt.as_secs_f64());
         }
         // The pallet's forces, then the servos integrate the real time since the last tick, at
         // most MAX_CATCH_UP_TICKS of it (they sample on their own fixed grid).
@@ -141,24 +132,5 @@ pub(crate) fn run(shared: &Shared, clock: MonotonicClock, tick: Duration) {
         }
         // Pacing of the real-time plant (not synchronisation): wait for the next deadline.
         std::thread::sleep(deadline.saturating_duration_since(Instant::now()));
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn a_late_tick_integrates_at_most_twenty_ticks_and_counts_the_rest_as_lost() {
-        let tick = Duration::from_millis(1);
-        assert_eq!(
-            catch_up(Duration::from_micros(3_500), tick),
-            (Duration::from_micros(3_500), Duration::ZERO)
-        );
-        // A 0.7 s stall: 20 ms integrated (at 10 V, 0.36 mm of travel instead of 12.7 mm).
-        assert_eq!(
-            catch_up(Duration::from_millis(700), tick),
-            (Duration::from_millis(20), Duration::from_millis(680))
-        );
     }
 }
