@@ -11,6 +11,7 @@ pub struct Recorder {
     capacity: usize,
     times_s: Vec<f64>,
     samples: Vec<ChannelSample>,
+    loop_cycles: usize,
 }
 
 impl Recorder {
@@ -22,6 +23,7 @@ impl Recorder {
             capacity,
             times_s: Vec::with_capacity(capacity),
             samples: Vec::with_capacity(capacity * channels),
+            loop_cycles: 0,
         }
     }
 
@@ -59,6 +61,19 @@ impl Recorder {
     pub fn clear(&mut self) {
         self.times_s.clear();
         self.samples.clear();
+        self.loop_cycles = 0;
+    }
+
+    /// Note that the loop ran `cycles` cycles while the excitation was logged (counted by the
+    /// machine's cycle counter, not by the log): equal to [`Recorder::len`] when every cycle
+    /// that ran was logged.
+    pub fn set_loop_cycles(&mut self, cycles: usize) {
+        self.loop_cycles = cycles;
+    }
+
+    /// The loop cycles that ran while the excitation was logged (0 until the session ends).
+    pub fn loop_cycles(&self) -> usize {
+        self.loop_cycles
     }
 
     /// The number of channels.

@@ -143,6 +143,8 @@ enum Step {
     Exciting {
         run: ExcitationRun,
         t0_s: f64,
+        /// The machine's count of the session's loop cycles when the excitation started.
+        first_cycle: u64,
     },
     Finished {
         hold_mm: f64,
@@ -240,8 +242,14 @@ impl IdentSession {
         }
     }
 
-    fn complete(&mut self, hold_mm: f64) {
-        let record = self.recorder.take().unwrap_or_else(|| Recorder::new(0, 0));
+    /// The excitation is done at the loop cycle the machine counts as `cycle` (not logged):
+    /// the record, with the loop cycles that ran since the excitation started, is handed over.
+    fn complete(&mut self, hold_mm: f64, cycle: u64) {
+        let mut record = self.recorder.take().unwrap_or_else(|| Recorder::new(0, 0));
+        if let Step::Exciting { first_cycle, .. } = self.step {
+            let ran = cycle.saturating_sub(first_cycle);
+            record.set_loop_cycles(usize::try_from(ran).unwrap_or(usize::MAX));
+        }
         self.finish(IdentEnd::Completed(record), hold_mm);
     }
 }
@@ -329,6 +337,8 @@ impl<B: CanBus, A: AnalogOut, E: EncoderIn> Machine<B, A, E> {
         speeds_rad_s: &[f64; WHEELS],
     ) -> Option<WheelCommand> {
         let mean_mm = self.mean_lift_mm();
+        // This wheel cycle's number: the account counts it at the end of the cycle.
+        let cycle = self.counts.wheel_cycles;
         let s = self.ident.as_mut().filter(|s| s.kind == PlantKind::Wheel)?;
         if !running {
             return None;
@@ -336,16 +346,20 @@ impl<B: CanBus, A: AnalogOut, E: EncoderIn> Machine<B, A, E> {
         if s.step == Step::Waiting {
             // A wheel run needs no positioning: it starts on the first armed wheel cycle.
             let run = s.excitation.start(speeds_rad_s, &[0.0; WHEELS]).ok()?;
-            s.step = Step::Exciting { run, t0_s: now_s };
+            s.step = Step::Exciting {
+                run,
+                t0_s: now_s,
+                first_cycle: cycle,
+            };
         }
-        let Step::Exciting { run, t0_s } = s.step else {
+        let Step::Exciting { run, t0_s, .. } = s.step else {
             return None;
         };
         let t_s = now_s - t0_s;
         let mut out = [ChannelSample::default(); WHEELS];
         let phase = run.step(t_s, speeds_rad_s, &mut out).ok()?;
         if phase == Phase::Done {
-            s.complete(mean_mm);
+            s.complete(mean_mm, cycle);
             // The wheel loops take over from rest.
             self.wheels = self.wheels_at_rest;
             return None;
@@ -431,7 +445,11 @@ impl<B: CanBus, A: AnalogOut, E: EncoderIn> Machine<B, A, E> {
                 }
                 let bias = sum.map(|x| x / f64::from(n));
                 let run = s.excitation.start(&rad, &bias).ok()?;
-                s.step = Step::Exciting { run, t0_s: now_s };
+                s.step = Step::Exciting {
+                    run,
+                    t0_s: now_s,
+                    first_cycle: self.counts.lift_cycles,
+                };
                 self.excite_lift(now_s, rad, mean_mm)
             }
             Step::Exciting { .. } => self.excite_lift(now_s, rad, mean_mm),
@@ -440,15 +458,17 @@ impl<B: CanBus, A: AnalogOut, E: EncoderIn> Machine<B, A, E> {
     }
 
     fn excite_lift(&mut self, now_s: f64, rad: [f64; 2], mean_mm: f64) -> Option<[f64; 2]> {
+        // This lift cycle's number: the account counts it at the end of the cycle.
+        let cycle = self.counts.lift_cycles;
         let s = self.ident.as_mut()?;
-        let Step::Exciting { run, t0_s } = s.step else {
+        let Step::Exciting { run, t0_s, .. } = s.step else {
             return None;
         };
         let t_s = now_s - t0_s;
         let mut out = [ChannelSample::default(); 2];
         let phase = run.step(t_s, &rad, &mut out).ok()?;
         if phase == Phase::Done {
-            s.complete(mean_mm);
+            s.complete(mean_mm, cycle);
             // The lift loop takes over from rest where the carriers are.
             self.lift.settle_at(rad);
             self.lift_ref = super::LiftRamp::at(mean_mm);
