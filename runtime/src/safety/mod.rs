@@ -16,6 +16,7 @@
 //! | `WheelLinkError` | emergency | the cycle after the link thread counted it (ASCII wheels, while running) | `axis node 2: ODrive ASCII link error (a garbled, dropped or unanswered line; 1 on its board so far)` |
 //! | `AmplifierAlarm` | emergency | one status poll + one cycle | `amplifier station 1: alarm AL.16` |
 //! | `SyncError` | emergency | the cycle the carriers part | `lift sync error 2.31 mm beyond the limit 2.00 mm` |
+//! | `LiftEncoderMismatch` | emergency | the cycle that sees the amplifier's feedback sample | `lift carrier 2: encoder moved 0.000 mm while its amplifier's feedback moved -1.100 mm (allowance 1.000 mm)` |
 //! | `OverrunFault` | controlled | the late cycle | `cycle overrun: started 1.503 s late (task 0, limit 50.0 ms)` |
 //! | `HeartbeatStale` | emergency | N heartbeat periods | `axis node 3: heartbeat stale for 0.301 s (limit 0.300 s)` |
 //! | `AxisDisarmed` | emergency | the arm timeout | `axis node 2: in IDLE, not CLOSED_LOOP_CONTROL for 0.301 s while running (arm timeout 0.300 s)` |
@@ -27,15 +28,18 @@
 //! An overrun comes before the causes measured as ages because a stall of the process makes
 //! them all stale at once: a 1.5 s freeze is named as the overrun it was, then escalated to an
 //! emergency stop only if an age is still beyond its limit in the next cycle. The watches the
-//! cycle times for the stop machine are [`WheelFeedbackWatch`] and [`LiftEncoderWatch`].
+//! cycle times for the stop machine are [`WheelFeedbackWatch`] and [`LiftEncoderWatch`]; it
+//! compares the lift encoders with the amplifiers' feedback in [`LiftFeedbackWatch`].
 
 pub mod lift_encoder;
+pub mod lift_feedback;
 pub mod reason;
 pub mod stop;
 pub mod watchdog;
 pub mod wheel_feedback;
 
 pub use lift_encoder::LiftEncoderWatch;
+pub use lift_feedback::{FeedbackSample, LiftFeedbackWatch, Mismatch};
 pub use reason::{LiftEncoderFault, StopKind, StopReason};
 pub use stop::{
     AxisAction, LiftAction, Observations, OperatorFlags, SafetyError, SafetyEvent, SafetyOutputs,

@@ -79,6 +79,19 @@ pub enum StopReason {
         /// The configured limit, mm.
         limit_mm: f64,
     },
+    /// A lift carrier's A/B count and its amplifier's own cumulative feedback pulses moved
+    /// apart beyond the allowance: the encoder input no longer follows the motor (frozen,
+    /// slipping or miscounting), also while the lift holds.
+    LiftEncoderMismatch {
+        /// The carrier (1 master, 2 slave).
+        carrier: u8,
+        /// What the A/B count moved since the reference sample, mm.
+        encoder_mm: f64,
+        /// What the amplifier's feedback moved since then, mm.
+        amplifier_mm: f64,
+        /// The allowance (the tolerance plus the lift speed limit times the sample's age), mm.
+        allowance_mm: f64,
+    },
     /// No valid operator datagram for longer than the deadman timeout.
     OperatorSilent {
         /// Time since the last valid operator command, s.
@@ -165,6 +178,7 @@ impl StopReason {
             | StopReason::AmplifierAlarm { .. }
             | StopReason::AmplifierSilent { .. }
             | StopReason::SyncError { .. }
+            | StopReason::LiftEncoderMismatch { .. }
             | StopReason::WheelFeedbackStale { .. }
             | StopReason::LiftEncoderStale { .. }
             | StopReason::EstopCommand { .. } => StopKind::Emergency,
@@ -181,6 +195,7 @@ impl StopReason {
             StopReason::AmplifierAlarm { .. } => "amplifier_alarm",
             StopReason::AmplifierSilent { .. } => "amplifier_silent",
             StopReason::SyncError { .. } => "sync_error",
+            StopReason::LiftEncoderMismatch { .. } => "lift_encoder_mismatch",
             StopReason::OperatorSilent { .. } => "operator_silent",
             StopReason::OverrunFault { .. } => "overrun_fault",
             StopReason::WheelFeedbackStale { .. } => "wheel_feedback_stale",
@@ -232,6 +247,15 @@ impl fmt::Display for StopReason {
             StopReason::SyncError { error_mm, limit_mm } => write!(
                 f,
                 "lift sync error {error_mm:.2} mm beyond the limit {limit_mm:.2} mm"
+            ),
+            StopReason::LiftEncoderMismatch {
+                carrier,
+                encoder_mm,
+                amplifier_mm,
+                allowance_mm,
+            } => write!(
+                f,
+                "lift carrier {carrier}: encoder moved {encoder_mm:.3} mm while its amplifier's feedback moved {amplifier_mm:.3} mm (allowance {allowance_mm:.3} mm)"
             ),
             StopReason::OperatorSilent { age_s, timeout_s } => write!(
                 f,

@@ -14,8 +14,8 @@
 use std::time::Duration;
 
 use drivebus_drivers::serial::LineFraming;
-use drivebus_protocol::mrj4::Request;
 use drivebus_protocol::mrj4::frame::{COMMAND_MIN_LEN, RESPONSE_MIN_LEN};
+use drivebus_protocol::mrj4::{Request, StatusItem};
 
 use super::ForkliftConfig;
 use super::problem::{Bound, ConfigProblem, within_given};
@@ -92,9 +92,10 @@ fn cycle_s(c: &ForkliftConfig) -> f64 {
         })
 }
 
-/// The line time of one status poll round, s: per station an alarm read (`02`/`00`) and a ready
-/// read (`12`/`80`), each a request and its reply on the wire at `serial.baud`, the reply's
-/// latency and the configured turnaround guard.
+/// The line time of one status poll round, s: per station an alarm read (`02`/`00`), a ready
+/// read (`12`/`80`) and a read of the cumulative feedback pulses (`01`/`80`, compared with the
+/// lift encoder, docs/safety.md §3.1), each a request and its reply on the wire at
+/// `serial.baud`, the reply's latency and the configured turnaround guard.
 pub fn poll_round_s(c: &ForkliftConfig) -> f64 {
     let framing = LineFraming::mrj4(c.serial.baud);
     let link = &c.mrj4.link;
@@ -108,7 +109,11 @@ pub fn poll_round_s(c: &ForkliftConfig) -> f64 {
         let chars = COMMAND_MIN_LEN + RESPONSE_MIN_LEN + request.reply_kind().data_len();
         framing.wire_time(chars).saturating_add(overhead)
     };
-    let per_station = read(Request::CurrentAlarm).saturating_add(read(Request::OutputDevices));
+    let per_station = read(Request::CurrentAlarm)
+        .saturating_add(read(Request::OutputDevices))
+        .saturating_add(read(Request::StatusValue(
+            StatusItem::CumulativeFeedbackPulses,
+        )));
     per_station.as_secs_f64() * c.serial.stations.len() as f64
 }
 
@@ -173,7 +178,7 @@ fn check_amplifier_alarm(c: &ForkliftConfig) -> Result<(), ConfigProblem> {
     // A poll comes at most once per worker tick, and a round must fit in its period.
     let shortest_period = tick.max(round);
     let terms = format!(
-        "one poll round ({} stations x 2 reads at serial.baud = {}: {}) + the RS-422 worker's \
+        "one poll round ({} stations x 3 reads at serial.baud = {}: {}) + the RS-422 worker's \
          tick ({}) + one cycle ({})",
         c.serial.stations.len(),
         c.serial.baud,

@@ -58,7 +58,7 @@ const CASES: &[Case] = &[
         to: "status_poll_hz = 1e-300",
         key: "rates.status_poll_hz",
         value: "1e-300",
-        bound: "2.132 <= value <= 49.99 Hz",
+        bound: "2.19 <= value <= 30.96 Hz",
         at: "",
     },
     // Faster than the line carries a poll round of two stations at 57600 baud.
@@ -67,7 +67,7 @@ const CASES: &[Case] = &[
         to: "status_poll_hz = 60.0",
         key: "rates.status_poll_hz",
         value: "60",
-        bound: "2.132 <= value <= 49.99 Hz",
+        bound: "2.19 <= value <= 30.96 Hz",
         at: "",
     },
     // A promised bound no poll rate can keep.
@@ -76,7 +76,7 @@ const CASES: &[Case] = &[
         to: "amplifier_alarm_bound_ms = 30",
         key: "safety.amplifier_alarm_bound_ms",
         value: "30",
-        bound: "52 <= value <= 5000 ms",
+        bound: "76 <= value <= 5000 ms",
         at: "",
     },
     // Torque setpoint without encoder feedback.

@@ -50,11 +50,9 @@ fn example_config_loads() {
     assert_eq!(d.cycle_s, 1e-3);
     assert!((d.silent_node_s - 0.3).abs() < 1e-12);
     assert_eq!(d.operator_link_loss_s, 0.25);
-    // 100 ms poll + 2 stations x (20 + 24 characters at 57600 baud + 2 x 0.8 ms) + 10 ms + 1 ms.
-    assert!(
-        (d.amplifier_alarm_worst_s - 0.131_005_6).abs() < 1e-6,
-        "{d:?}"
-    );
+    // 100 ms poll + 2 stations x (20 + 24 + 28 characters at 57600 baud + 3 x 0.8 ms) + 10 ms
+    // + 1 ms: the alarm, the ready and the feedback pulses reads.
+    assert!((d.amplifier_alarm_worst_s - 0.143_3).abs() < 1e-6, "{d:?}");
 }
 
 #[test]

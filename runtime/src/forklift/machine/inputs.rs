@@ -112,8 +112,9 @@ impl<B: CanBus, A: AnalogOut, E: EncoderIn> Machine<B, A, E> {
         (speeds, armed, axis_error)
     }
 
-    /// Both lift encoders: positions (the last good one kept on a failed read) and their watch,
-    /// against the lift reference's speed of the last lift cycle.
+    /// Both lift encoders: positions (the last good one kept on a failed read) and their
+    /// watches, against the lift reference's speed of the last lift cycle and against the
+    /// amplifiers' newest feedback pulses.
     fn read_lift(&mut self, now_s: f64) {
         let reference_mm_s = self.lift_ref.speed_mm_s();
         for (i, ((enc, mm), rad)) in self
@@ -135,6 +136,8 @@ impl<B: CanBus, A: AnalogOut, E: EncoderIn> Machine<B, A, E> {
                 }
             };
             self.lift_watch.observe(i, now_s, counts, reference_mm_s);
+            let sample = self.alarms.as_ref().and_then(|a| a.feedback(i, now_s));
+            self.lift_feedback.observe(i, now_s, *mm, sample);
         }
     }
 

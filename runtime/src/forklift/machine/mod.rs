@@ -60,7 +60,8 @@ use crate::control::lift_pair::LiftPair;
 use crate::control::wheel_loop::WheelController;
 use crate::operator::Mailbox;
 use crate::safety::{
-    LiftEncoderWatch, OperatorFlags, SafetyError, StopMachine, StopState, WheelFeedbackWatch,
+    LiftEncoderWatch, LiftFeedbackWatch, OperatorFlags, SafetyError, StopMachine, StopState,
+    WheelFeedbackWatch,
 };
 
 mod account;
@@ -174,6 +175,7 @@ pub struct Machine<B: CanBus, A: AnalogOut, E: EncoderIn> {
     prev_cycle_s: Option<f64>,
     feedback: Option<WheelFeedbackWatch>,
     lift_watch: LiftEncoderWatch,
+    lift_feedback: LiftFeedbackWatch,
     started_s: f64,
     ident: Option<ident::IdentSession>,
     wheel_link: Option<Arc<AsciiLinkHealth>>,
@@ -204,6 +206,8 @@ impl<B: CanBus, A: AnalogOut, E: EncoderIn> Machine<B, A, E> {
         let mut lift = LiftPair::new(&params.lift, params.strategy)?;
         lift.settle_at(lift_start_rad);
         let scaling = *encoders[0].scaling();
+        let lift_feedback =
+            params.lift_feedback_watch([encoders[0].scaling(), encoders[1].scaling()]);
         let lift_mm = lift_start_rad.map(|r| scaling.carrier_mm_for_motor_rad(r));
         let start_mm = 0.5 * (lift_mm[0] + lift_mm[1]);
         Ok(Self {
@@ -241,6 +245,7 @@ impl<B: CanBus, A: AnalogOut, E: EncoderIn> Machine<B, A, E> {
             prev_cycle_s: None,
             feedback: params.wheel_feedback_watch(now_s),
             lift_watch: params.lift_encoder_watch(now_s),
+            lift_feedback,
             started_s: now_s,
             ident: None,
             wheel_link: None,

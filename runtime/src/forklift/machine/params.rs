@@ -6,7 +6,14 @@ use crate::control::lift_loop::LiftLoopParams;
 use crate::control::sync::{CouplingGains, SyncStrategy};
 use crate::control::wheel_loop::WheelLoopParams;
 use crate::forklift::config::{ForkliftConfig, Limits, SetpointKind};
-use crate::safety::{LiftEncoderWatch, SafetySettings, WheelFeedbackWatch};
+use drivebus_drivers::mrj4::io::EncoderScaling;
+
+use crate::safety::{LiftEncoderWatch, LiftFeedbackWatch, SafetySettings, WheelFeedbackWatch};
+
+/// The share of `safety.sync_error_limit_mm` a lift encoder and its amplifier's feedback may
+/// disagree by (see [`crate::safety::lift_feedback`]): a carrier whose encoder froze is
+/// stopped before it can have drifted by the carriers' whole sync budget.
+pub const LIFT_FEEDBACK_TOLERANCE_FRACTION: f64 = 0.5;
 
 /// The lift reference speed, as a fraction of `limits.lift_speed_mm_s`, from which a lift
 /// encoder whose count does not change is stale (see [`crate::safety::lift_encoder`]).
@@ -164,5 +171,21 @@ impl MachineParams {
     /// The lift encoder watch these parameters ask for, started at `now_s`.
     pub fn lift_encoder_watch(&self, now_s: f64) -> LiftEncoderWatch {
         LiftEncoderWatch::new(self.lift_encoder_stale_s, self.lift_stale_speed_mm_s, now_s)
+    }
+
+    /// The comparison of the lift encoders (with `scalings`, master then slave) with their
+    /// amplifiers' feedback pulses: [`LIFT_FEEDBACK_TOLERANCE_FRACTION`] of the sync error
+    /// limit, plus the lift speed limit times a sample's age.
+    pub fn lift_feedback_watch(&self, scalings: [&EncoderScaling; 2]) -> LiftFeedbackWatch {
+        let mm_per_pulse = scalings.map(|s| {
+            let rad_per_pulse =
+                std::f64::consts::TAU / f64::from(s.encoder_pulses_per_rev().max(1));
+            s.carrier_mm_for_motor_rad(rad_per_pulse)
+        });
+        LiftFeedbackWatch::new(
+            LIFT_FEEDBACK_TOLERANCE_FRACTION * self.safety.sync_error_limit_mm,
+            self.limits.lift_speed_mm_s,
+            mm_per_pulse,
+        )
     }
 }

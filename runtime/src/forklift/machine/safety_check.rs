@@ -1,5 +1,6 @@
 //! Step 2 of the cycle, safety first: what the inputs showed becomes the stop machine's
-//! observations (axis errors, amplifier alarms, the sync error, a late start, the arm timeout,
+//! observations (axis errors, amplifier alarms, the sync error, a lift encoder that disagrees
+//! with its amplifier's feedback, a late start, the arm timeout,
 //! stale wheel feedback, stale lift encoders, a silent amplifier, a wheel link error, the
 //! operator's command), and
 //! the stop machine decides what the outputs may be.
@@ -24,11 +25,17 @@ impl<B: CanBus, A: AnalogOut, E: EncoderIn> Machine<B, A, E> {
         let overrun = self.overrun.take();
         self.counts.late_starts += u64::from(overrun.is_some());
         let limit_s = self.lift_watch.limit_s();
+        if restart.reset_now {
+            // The operator has seen the stop: the encoders and amplifiers are compared afresh
+            // (an amplifier's counter may have been cleared by its alarm reset or power cycle).
+            self.lift_feedback.rebase();
+        }
         let obs = Observations {
             axis_error: inputs.axis_error,
             wheel_link_error: self.wheel_link_error(tick.before),
             amplifier_alarm: self.alarms.as_ref().and_then(|a| a.first()),
             sync_error_mm: self.lift_mm[0] - self.lift_mm[1],
+            lift_encoder_mismatch: self.lift_feedback.mismatch(),
             overrun,
             operator: restart.operator,
             axis_disarmed: self.time_arming(now_s, tick.before, inputs.armed),

@@ -231,6 +231,13 @@ pub trait Plant {
         self.with_board(node, |b| b.raise_error(n, error))
     }
 
+    /// Freeze (or release) the A/B encoder output of the amplifier `station`: the host's
+    /// counter keeps the count it had while the amplifier's own feedback (its cumulative
+    /// feedback pulses) follows the motor on, as with a broken encoder cable.
+    fn freeze_encoder_output(&mut self, station: u8, frozen: bool) -> Result<(), PlantError> {
+        self.with_station(station, |s| s.faults.encoder_output_cut = frozen)
+    }
+
     /// Raise `alarm` on the amplifier `station` (it latches until reset or power cycle).
     fn raise_amplifier_alarm(&mut self, station: u8, alarm: AlarmNo) -> Result<(), PlantError> {
         self.with_station(station, |s| s.raise_alarm(alarm))

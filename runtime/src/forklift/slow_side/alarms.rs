@@ -3,12 +3,16 @@
 //! alarm and when it was read, on the drivers' clock; the cycle reads them without blocking
 //! (two atomics per station: no lock, no allocation). The read time lets the cycle tell a
 //! fresh "no alarm" from the last answer of a station that has stopped answering
-//! ([`AmplifierAlarms::stalest`]).
+//! ([`AmplifierAlarms::stalest`]). The same poll reads each station's cumulative feedback
+//! pulses (`01`/`80`), which the cycle compares with the lift encoders
+//! ([`AmplifierAlarms::feedback`], one atomic per station holding the value with its read time).
 
 use core::sync::atomic::{AtomicU32, AtomicU64, Ordering};
 use std::sync::Arc;
 
 use drivebus_drivers::odrive::Clock;
+
+use crate::safety::FeedbackSample;
 
 /// Bit set in a cell when an alarm is present (the low 16 bits hold its number).
 const PRESENT: u32 = 1 << 16;
@@ -23,7 +27,19 @@ pub struct AmplifierAlarms {
     cells: [AtomicU32; STATIONS],
     /// When each station's status was last read: ns on the clock plus one (0: never).
     read_at: [AtomicU64; STATIONS],
+    /// Each station's newest cumulative feedback pulses: the 32-bit value in the high half, in
+    /// the low half [`READ`] and the read time in ms on the clock modulo 2^31 (0: never), so the
+    /// pair is always read whole.
+    feedback: [AtomicU64; STATIONS],
     clock: Arc<dyn Clock>,
+}
+
+/// Set in a feedback stamp once the station's feedback was read.
+const READ: u32 = 1 << 31;
+
+/// Milliseconds of `ns` modulo 2^31.
+fn ms_mod(ns: u128) -> u32 {
+    ((ns / 1_000_000) as u32) & !READ
 }
 
 impl AmplifierAlarms {
@@ -34,6 +50,7 @@ impl AmplifierAlarms {
             stations,
             cells: [AtomicU32::new(0), AtomicU32::new(0)],
             read_at: [AtomicU64::new(0), AtomicU64::new(0)],
+            feedback: [AtomicU64::new(0), AtomicU64::new(0)],
             clock,
         }
     }
@@ -54,6 +71,36 @@ impl AmplifierAlarms {
         let ns = u64::try_from(self.clock.now().as_nanos()).unwrap_or(u64::MAX - 1);
         self.read_at[i].store(ns.saturating_add(1), Ordering::Release);
         true
+    }
+
+    /// Store the cumulative feedback pulses the poll read from `station` now. Unknown stations
+    /// are ignored (returns false).
+    pub fn report_feedback(&self, station: u8, pulses: i32) -> bool {
+        let Some(i) = self.stations.iter().position(|s| *s == station) else {
+            return false;
+        };
+        let stamp = READ | ms_mod(self.clock.now().as_nanos());
+        // The pulses' bits as they are (a two's-complement value), then the stamp.
+        let v = (u64::from(pulses as u32) << 32) | u64::from(stamp);
+        self.feedback[i].store(v, Ordering::Release);
+        true
+    }
+
+    /// Carrier index `carrier`'s (0 master, 1 slave) newest cumulative feedback pulses with
+    /// when they were read, s on the clock, as seen at `now_s` (the read time is kept to the
+    /// ms modulo 2^31: exact for reads less than 24 days old). `None`: never read.
+    pub fn feedback(&self, carrier: usize, now_s: f64) -> Option<FeedbackSample> {
+        let v = self.feedback.get(carrier)?.load(Ordering::Acquire);
+        let stamp = (v & 0xFFFF_FFFF) as u32;
+        if stamp & READ == 0 {
+            return None;
+        }
+        let now_ms = ms_mod((now_s.max(0.0) * 1e9) as u128);
+        let age_ms = now_ms.wrapping_sub(stamp & !READ) & !READ;
+        Some(FeedbackSample {
+            pulses: (v >> 32) as u32 as i32,
+            at_s: now_s - f64::from(age_ms) / 1e3,
+        })
     }
 
     /// The first station with an alarm and its number.
@@ -128,5 +175,29 @@ mod tests {
         assert_eq!(a.stalest(2.35, 2.3).0, 3);
         assert!((a.stalest(2.35, 2.3).1 - 0.05).abs() < 1e-9);
         assert_eq!(a.read_at_s(9), None);
+    }
+
+    #[test]
+    fn feedback_pulses_come_with_their_read_time_and_wrap_as_the_counter_does() {
+        let clock = ManualClock::new();
+        let a = AmplifierAlarms::new([3, 4], Arc::new(clock.clone()));
+        assert_eq!(a.feedback(0, 0.0), None);
+        clock.set(Duration::from_millis(2_100));
+        assert!(a.report_feedback(4, -5));
+        assert!(!a.report_feedback(9, 1));
+        assert_eq!(a.feedback(0, 2.2), None);
+        let s = a.feedback(1, 2.25).expect("read");
+        assert_eq!(s.pulses, -5);
+        assert!((s.at_s - 2.1).abs() < 1e-9, "{s:?}");
+        // Past the 2^31 ms wrap of the stamp, the age is still right.
+        let wrap_ms = 1u64 << 31;
+        clock.set(Duration::from_millis(wrap_ms - 10));
+        a.report_feedback(3, i32::MAX);
+        let now_s = (wrap_ms + 30) as f64 / 1e3;
+        let s = a.feedback(0, now_s).expect("read");
+        assert_eq!(s.pulses, i32::MAX);
+        // To the ms.
+        assert!((now_s - s.at_s - 0.040).abs() <= 1e-3 + 1e-9, "{s:?}");
+        assert_eq!(a.feedback(2, now_s), None);
     }
 }

@@ -18,7 +18,7 @@ use std::time::Duration;
 
 use drivebus_drivers::mrj4::Amplifier;
 use drivebus_drivers::mrj4::link::LinePort;
-use drivebus_protocol::mrj4::Station;
+use drivebus_protocol::mrj4::{Station, StatusItem};
 use tokio::sync::Notify;
 
 use super::alarms::AmplifierAlarms;
@@ -107,7 +107,8 @@ async fn perform<P: LinePort>(amps: &[Amplifier<P>], exchange: Exchange) -> Outc
         Exchange::SetInputDevices { station, .. }
         | Exchange::ResetAlarm { station }
         | Exchange::CurrentAlarm { station }
-        | Exchange::OutputDevices { station } => station,
+        | Exchange::OutputDevices { station }
+        | Exchange::FeedbackPulses { station } => station,
     };
     let Some(amp) = amps.iter().find(|a| a.station().number() == station) else {
         return Outcome::Failed(format!("station {station} is not on this line"));
@@ -130,6 +131,10 @@ async fn perform<P: LinePort>(amps: &[Amplifier<P>], exchange: Exchange) -> Outc
             .output_devices()
             .await
             .map_or_else(failed, Outcome::Outputs),
+        Exchange::FeedbackPulses { .. } => amp
+            .status(StatusItem::CumulativeFeedbackPulses)
+            .await
+            .map_or_else(failed, |r| Outcome::Pulses(r.raw)),
     }
 }
 

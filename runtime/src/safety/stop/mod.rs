@@ -19,6 +19,7 @@ use core::fmt;
 use drivebus_protocol::odrive::can::AxisState;
 use thiserror::Error;
 
+use super::lift_feedback::Mismatch;
 use super::reason::{LiftEncoderFault, StopKind, StopReason};
 use super::watchdog::{Deadman, HeartbeatWatch, MAX_AXES};
 use crate::control::kinematics::BodyVelocity;
@@ -161,6 +162,9 @@ pub struct Observations {
     pub amplifier_alarm: Option<(u8, u16)>,
     /// The lift sync error (carrier 1 - carrier 2), mm.
     pub sync_error_mm: f64,
+    /// A lift encoder whose count and its amplifier's feedback pulses moved apart beyond the
+    /// allowance. The caller compares them ([`crate::safety::LiftFeedbackWatch`]).
+    pub lift_encoder_mismatch: Option<Mismatch>,
     /// A cycle that started later than the overrun limit: `(task index, lateness s, limit s)`.
     pub overrun: Option<(u8, f64, f64)>,
     /// A new valid operator command this cycle: `(sequence number, flags)`.
@@ -340,7 +344,7 @@ impl StopMachine {
 
     /// The first cause present now. In this order: the operator's e-stop and the causes the
     /// drives report or the lift's measurements show (axis error, wheel link error, amplifier
-    /// alarm, sync error),
+    /// alarm, sync error, lift encoder against its amplifier's feedback),
     /// then an overrun, then the causes measured as ages (heartbeat, arming, wheel feedback,
     /// lift encoder, amplifier status), then the operator link's deadman.
     ///
@@ -371,6 +375,14 @@ impl StopMachine {
             return Some(StopReason::SyncError {
                 error_mm: obs.sync_error_mm.abs(),
                 limit_mm,
+            });
+        }
+        if let Some(m) = obs.lift_encoder_mismatch {
+            return Some(StopReason::LiftEncoderMismatch {
+                carrier: m.carrier,
+                encoder_mm: m.encoder_mm,
+                amplifier_mm: m.amplifier_mm,
+                allowance_mm: m.allowance_mm,
             });
         }
         if let Some((task, late_s, limit_s)) = obs.overrun {

@@ -11,7 +11,9 @@
 //!   servo inputs are written again (the amplifier may drop its communication inputs);
 //! - at the status-poll rate each station's current alarm (`02`/`00`) is read into
 //!   [`AmplifierAlarms`] and, when there is none and servo on was applied, its output devices
-//!   (`12`/`80`);
+//!   (`12`/`80`); after every station's alarm, each station's cumulative feedback pulses
+//!   (`01`/`80`, docs/mrj4.md §3.3), which the cycle compares with the lift encoders
+//!   (docs/safety.md §3.1, `lift_encoder_mismatch`);
 //! - the ready rule: a station is ready when the cycle wants servo on, that was applied, the
 //!   poll read no alarm and RD is on (docs/mrj4.md §6.3); a failed exchange makes it not ready;
 //! - events: servo switched (not the first servo off), alarm appeared or cleared (edges only),
@@ -68,6 +70,11 @@ pub enum Exchange {
         /// The station.
         station: u8,
     },
+    /// Read the cumulative feedback pulses (status display `01`/`80`).
+    FeedbackPulses {
+        /// The station.
+        station: u8,
+    },
 }
 
 /// What came of an exchange.
@@ -79,6 +86,8 @@ pub enum Outcome {
     Alarm(Option<AlarmNo>),
     /// The output devices that were read.
     Outputs(OutputDevices),
+    /// The cumulative feedback pulses that were read (the amplifier's 32-bit counter).
+    Pulses(i32),
     /// The exchange failed (timeout, negative or damaged reply), with the link's words.
     Failed(String),
 }
@@ -165,6 +174,7 @@ enum Step {
     Reset { idx: usize },
     PollAlarm { idx: usize, servo_on: bool },
     ReadReady { idx: usize },
+    ReadFeedback { idx: usize },
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -325,6 +335,9 @@ impl Rs422Policy {
                     servo_on: want.on,
                 });
             }
+            for idx in 0..n {
+                self.steps.push_back(Step::ReadFeedback { idx });
+            }
         }
         self.next_tick += REQUEST_TICK;
         if self.next_tick <= now {
@@ -353,6 +366,7 @@ impl Rs422Policy {
                 Some(Exchange::CurrentAlarm { station })
             }
             Step::ReadReady { .. } => Some(Exchange::OutputDevices { station }),
+            Step::ReadFeedback { .. } => Some(Exchange::FeedbackPulses { station }),
         }
     }
 
@@ -402,6 +416,10 @@ impl Rs422Policy {
                 self.answered(idx);
                 self.servo
                     .set_ready(station, devices.contains(OutputDevices::RD));
+            }
+            (Step::ReadFeedback { .. }, Outcome::Pulses(pulses)) => {
+                self.answered(idx);
+                self.alarms.report_feedback(station, pulses);
             }
             (_, other) => self.failed(idx, format!("unexpected reply {other:?}")),
         }
@@ -464,7 +482,8 @@ fn step_idx(step: Step) -> usize {
         Step::ApplyServo { idx, .. }
         | Step::Reset { idx }
         | Step::PollAlarm { idx, .. }
-        | Step::ReadReady { idx } => idx,
+        | Step::ReadReady { idx }
+        | Step::ReadFeedback { idx } => idx,
     }
 }
 

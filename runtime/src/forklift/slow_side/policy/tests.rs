@@ -41,6 +41,7 @@ fn healthy(exchange: Exchange) -> Outcome {
         Exchange::SetInputDevices { .. } | Exchange::ResetAlarm { .. } => Outcome::Done,
         Exchange::CurrentAlarm { .. } => Outcome::Alarm(None),
         Exchange::OutputDevices { .. } => Outcome::Outputs(OutputDevices::RD | OutputDevices::ALM),
+        Exchange::FeedbackPulses { station } => Outcome::Pulses(-1_000 * i32::from(station)),
     }
 }
 
@@ -90,8 +91,12 @@ fn the_first_round_switches_servo_off_quietly_and_polls_every_station() {
             },
             Exchange::CurrentAlarm { station: 0 },
             Exchange::CurrentAlarm { station: 1 },
+            Exchange::FeedbackPulses { station: 0 },
+            Exchange::FeedbackPulses { station: 1 },
         ]
     );
+    // The feedback pulses are handed to the cycle.
+    assert_eq!(r.alarms.feedback(1, 0.0).map(|f| f.pulses), Some(-1_000));
     assert_eq!(next, Next::WaitUntil(REQUEST_TICK));
     assert!(r.events().is_empty(), "the first servo off is not news");
     assert!(!r.servo.all_ready());
@@ -140,6 +145,8 @@ fn servo_on_goes_out_at_the_next_tick_and_ready_needs_rd_at_the_next_poll() {
             Exchange::OutputDevices { station: 0 },
             Exchange::CurrentAlarm { station: 1 },
             Exchange::OutputDevices { station: 1 },
+            Exchange::FeedbackPulses { station: 0 },
+            Exchange::FeedbackPulses { station: 1 },
         ]
     );
     assert!(r.servo.all_ready());
@@ -245,15 +252,18 @@ fn a_station_that_stops_answering_is_reported_once_not_ready_and_again_when_back
     r.round(Duration::ZERO, healthy);
     r.round(100 * MS, healthy);
     r.events();
+    // Station 0 answers nothing: its alarm poll and its feedback read fail.
     let silent_0 = |e| match e {
-        Exchange::CurrentAlarm { station: 0 } => Outcome::Failed("no reply".into()),
+        Exchange::CurrentAlarm { station: 0 } | Exchange::FeedbackPulses { station: 0 } => {
+            Outcome::Failed("no reply".into())
+        }
         e => healthy(e),
     };
     r.round(200 * MS, silent_0);
     r.round(300 * MS, silent_0);
     assert_eq!(r.events(), ["lift station 0: not answering (no reply)"]);
     assert!(!r.servo.all_ready());
-    assert_eq!(r.policy.counts().errors, 2);
+    assert_eq!(r.policy.counts().errors, 4);
     r.round(400 * MS, healthy);
     assert_eq!(r.events(), ["lift station 0: answering again"]);
     assert!(r.servo.all_ready());
