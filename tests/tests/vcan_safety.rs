@@ -248,10 +248,9 @@ fn real_time_node_going_silent(iface: &str, bus: PlantBus) {
     cfg.safety.overrun_fault_ms = 0;
     cfg.safety.amplifier_alarm_bound_ms = 5_000;
     cfg.operator.deadman_timeout_ms = 3_000;
-    // Nor the carriers' sync limit: in the guest (CI run of 2026-12-18) the two carriers, held
-    // at the bottom, parted by 12.7 mm 2.9 s into the run (the speed-controlled mock amplifiers
-    // stepped by a stalled plant at a 250 Hz lift loop); the lift is not this test's subject.
-    cfg.safety.sync_error_limit_mm = 50.0;
+    // The carriers' sync limit stays the default: a starved plant thread loses the time of a
+    // stall instead of integrating it at the newest command (`sim::catch_up`, boards and
+    // servos alike), so the guest's stalls no longer part the carriers held at the bottom.
     let (plant, devices) = real_time::start(&cfg, bus, SimFaults::default())
         .unwrap_or_else(|e| panic!("real-time plant on {iface}: {e}"));
     let mut wire = plant.open_socket().unwrap_or_else(|e| panic!("{e}"));
@@ -350,7 +349,13 @@ fn real_time_node_going_silent(iface: &str, bus: PlantBus) {
     assert_eq!(seen_nodes, NODES.into_iter().collect::<BTreeSet<_>>());
     assert_eq!(report.counts.estops_sent, 1);
     // How the plant kept real time here (the report quotes it; nothing is asserted on it).
-    eprintln!("{iface}: {record}; plant physics {:?}", plant.stats());
+    // The carriers held at the bottom under the default sync limit: how far they parted.
+    eprintln!(
+        "{iface}: {record}; largest sync error {:.3} mm (limit {:.1} mm); plant physics {:?}",
+        report.final_state.max_sync_mm,
+        cfg.safety.sync_error_limit_mm,
+        plant.stats()
+    );
     plant.stop().unwrap_or_else(|e| panic!("{e}"));
 }
 
