@@ -78,7 +78,7 @@ mod wheels;
 pub use account::{CycleSnapshot, MachineCounts};
 pub use ident::{AbortReason, IdentAbort, IdentEnd, IdentReceiver, IdentSession, IdentStartError};
 pub use lift_ramp::LiftRamp;
-pub use params::{LIFT_STALE_SPEED_FRACTION, MachineParams};
+pub use params::{LIFT_FEEDBACK_TOLERANCE_FRACTION, LIFT_STALE_SPEED_FRACTION, MachineParams};
 pub use rates::{CycleDivision, cycle_division};
 pub use wheels::WheelCommand;
 
