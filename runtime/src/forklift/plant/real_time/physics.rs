@@ -4,10 +4,11 @@
 //! last tick, on absolute deadlines.
 //!
 //! A starved thread (a loaded host, an emulated guest) loses plant time rather than rewriting
-//! the past: a tick integrates the boards and the servos over at most [`MAX_CATCH_UP_TICKS`](drivebus_drivers::sim::catch_up::MAX_CATCH_UP_TICKS)
-//! ticks of the time since the last one (`drivebus_drivers::sim::catch_up`, the helper the
-//! mock boards' own real-time task uses too). While the thread did not run, the controller read encoders that did not
-//! move; integrating the whole gap afterwards would apply the last command, written at the end
+//! the past: a tick integrates the boards and the servos over at most
+//! [`MAX_CATCH_UP_TICKS`](drivebus_drivers::sim::catch_up::MAX_CATCH_UP_TICKS) ticks of the
+//! time since the last one (`drivebus_drivers::sim::catch_up`, the helper the mock boards' own
+//! real-time task uses too). While the thread did not run, the controller read encoders that
+//! did not move; integrating the whole gap afterwards would apply the last command, written at the end
 //! of the gap, over all of it, a motion nobody commanded (a hold's loops, fed frozen encoders,
 //! wind their commands up to the limit, and a 10 V command held over a 0.7 s gap moves a carrier
 //! by 12.7 mm in one tick). The time lost is counted ([`PhysicsStats::lost`]).
@@ -33,8 +34,8 @@ pub struct PhysicsStats {
     pub late_ticks: u64,
     /// The latest a tick started after its deadline.
     pub worst_lateness: Duration,
-    /// Plant time the servos did not integrate because the thread fell behind by more than
-    /// 20 ticks (`MAX_CATCH_UP_TICKS`).
+    /// Plant time the boards and servos did not integrate because the thread fell behind by
+    /// more than 20 ticks (`MAX_CATCH_UP_TICKS`).
     pub lost: Duration,
 }
 
