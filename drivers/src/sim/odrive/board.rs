@@ -236,9 +236,10 @@ impl<B: CanBus> MockOdrive<B> {
 
     /// Run the board to `t` on real time, stepped every `tick` by a thread that may have been
     /// stalled: of the time since the board's last step it integrates at most
-    /// [`MAX_CATCH_UP_TICKS`](crate::sim::catch_up::MAX_CATCH_UP_TICKS) ticks ([`catch_up`]), the time before is skipped (the axes do not
-    /// move through it, the host frames that arrived in it are handled at the first step
-    /// after it). Returns the time skipped, a whole number of internal steps.
+    /// [`MAX_CATCH_UP_TICKS`](crate::sim::catch_up::MAX_CATCH_UP_TICKS) ticks ([`catch_up`]);
+    /// the time before is skipped (the axes do not move through it, the host frames that
+    /// arrived in it are handled at the first step after it). Returns the time skipped, a whole
+    /// number of internal steps.
     pub fn catch_up_to(&mut self, t: Duration, tick: Duration) -> Duration {
         let (_, lost) = catch_up(t.saturating_sub(self.now), tick);
         let step = self.step();

@@ -1,11 +1,12 @@
 //! The hand-over of the amplifiers' status from the slow side to the cycle: the slow side's
-//! status poll ([`super::policy`], beside the cycle, docs/architecture.md) stores each station's current
-//! alarm and when it was read, on the drivers' clock; the cycle reads them without blocking
-//! (two atomics per station: no lock, no allocation). The read time lets the cycle tell a
-//! fresh "no alarm" from the last answer of a station that has stopped answering
+//! status poll ([`super::policy`], beside the cycle, docs/architecture.md) stores each
+//! station's current alarm and when it was read, on the drivers' clock; the cycle reads them
+//! without blocking (two atomics per station: no lock, no allocation). The read time lets the
+//! cycle tell a fresh "no alarm" from the last answer of a station that has stopped answering
 //! ([`AmplifierAlarms::stalest`]). The same poll reads each station's cumulative feedback
 //! pulses (`01`/`80`), which the cycle compares with the lift encoders
-//! ([`AmplifierAlarms::feedback`], one atomic per station holding the value with its read time).
+//! ([`AmplifierAlarms::feedback`], one atomic per station holding the value with its read
+//! time).
 
 use core::sync::atomic::{AtomicU32, AtomicU64, Ordering};
 use std::sync::Arc;

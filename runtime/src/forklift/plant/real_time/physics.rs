@@ -8,10 +8,11 @@
 //! [`MAX_CATCH_UP_TICKS`](drivebus_drivers::sim::catch_up::MAX_CATCH_UP_TICKS) ticks of the
 //! time since the last one (`drivebus_drivers::sim::catch_up`, the helper the mock boards' own
 //! real-time task uses too). While the thread did not run, the controller read encoders that
-//! did not move; integrating the whole gap afterwards would apply the last command, written at the end
-//! of the gap, over all of it, a motion nobody commanded (a hold's loops, fed frozen encoders,
-//! wind their commands up to the limit, and a 10 V command held over a 0.7 s gap moves a carrier
-//! by 12.7 mm in one tick). The time lost is counted ([`PhysicsStats::lost`]).
+//! did not move; integrating the whole gap afterwards would apply the last command, written at
+//! the end of the gap, over all of it, a motion nobody commanded (a hold's loops, fed frozen
+//! encoders, wind their commands up to the limit, and a 10 V command held over a 0.7 s gap
+//! moves a carrier by 12.7 mm in one tick; a board stepping the whole gap in its 125 µs steps
+//! also made the next tick later still: in the vcan guest 4 to 6 ticks ran in 3.4 to 4.9 s). The time lost is counted ([`PhysicsStats::lost`]).
 
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
