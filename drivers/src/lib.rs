@@ -7,8 +7,8 @@
 //!   [`VirtualBus`](can::VirtualBus), a bus shared over socketcand, named on a command line
 //!   as a [`CanIface`](can::CanIface); candump logs.
 //! - [`odrive`]: ODrive axes over CAN Simple ([`OdriveBus`](odrive::OdriveBus), firmware 0.5
-//!   and 0.6) and over the ASCII protocol ([`AsciiOdrive`](odrive::AsciiOdrive)); one
-//!   [`WheelDrive`](odrive::WheelDrive) trait over both.
+//!   and 0.6) and over the ASCII protocol ([`AsciiOdrive`](odrive::AsciiOdrive)); the wheels of a
+//!   machine on either through one [`WheelBus`](odrive::WheelBus) under the same `OdriveBus`.
 //! - [`mrj4`]: the MR-J4-_A RS-422 link master ([`Mrj4Link`](mrj4::Mrj4Link)), one
 //!   [`Amplifier`](mrj4::Amplifier) handle per station, the lift's fast-loop I/O.
 //! - [`serial`]: serial ports with their framing checked, pseudo-terminal pairs.

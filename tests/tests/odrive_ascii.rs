@@ -1,17 +1,19 @@
 //! The ODrive ASCII driver against the ASCII mock on a pseudo-terminal (real time, bounded
-//! waits), and the one `WheelDrive` trait driving a wheel through ASCII and CAN alike.
+//! waits), and the one driver (`OdriveBus` on a `WheelBus`) driving a wheel over ASCII and CAN alike.
 
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
+use drivebus_drivers::can::{CanBus, VirtualSocket};
 use drivebus_drivers::odrive::ascii::{AsciiError, AsciiOdrive, ODRIVE_FRAMING};
-use drivebus_drivers::odrive::{AsciiAxis, AxisConfig, MonotonicClock, OdriveBus, WheelDrive};
+use drivebus_drivers::odrive::ascii_link::{AsciiLinkSettings, AsciiPortSpec, AsciiWheelBus};
+use drivebus_drivers::odrive::{AxisConfig, MonotonicClock, OdriveBus, WheelBus};
 use drivebus_drivers::serial::{SerialStream, open_port, pty_pair};
 use drivebus_drivers::sim::odrive::{
     AsciiFaults, AsciiMock, InjectedError, MockAxisConfig, MockConfig, MockOdrive, realtime,
 };
 use drivebus_protocol::odrive::ascii::{DeviceError, PropertyValue, ReplyError};
-use drivebus_protocol::odrive::can::{AxisState, Dialect, NodeId};
+use drivebus_protocol::odrive::can::{AxisState, ControlMode, Dialect, InputMode, NodeId};
 
 fn n(id: u8) -> NodeId {
     NodeId::new(id).unwrap()
@@ -239,48 +241,78 @@ async fn a_late_reply_does_not_answer_the_next_query() {
     assert_eq!(l.od.counters().foreign_lines, 1);
 }
 
-/// Bring a wheel up and spin it through the common trait.
-async fn spin<W: WheelDrive>(w: &mut W, vel_turns_s: f32) -> f32 {
-    w.clear_errors().await.unwrap();
-    w.enable(Duration::from_secs(2)).await.unwrap();
-    w.set_velocity(vel_turns_s, 0.0).await.unwrap();
+/// Bring wheel `node` up and spin it through the one seam: the driver on a [`WheelBus`].
+async fn spin<C: CanBus + Send>(od: &mut OdriveBus<WheelBus<C>>, node: NodeId, vel: f32) -> f32 {
+    od.add_axis(node, AxisConfig::default()).unwrap();
+    let mut axis = od.axis(node).unwrap();
+    axis.clear_errors().unwrap();
+    axis.request_state_async(AxisState::ClosedLoopControl, Duration::from_secs(2))
+        .await
+        .unwrap();
+    axis.set_controller_mode(ControlMode::VelocityControl, InputMode::Passthrough)
+        .unwrap();
+    axis.set_input_vel(vel, 0.0).unwrap();
     let mut v = f32::NAN;
+    // Bounded: 500 looks 10 ms apart (the estimates arrive on their own period).
     for _ in 0..500 {
-        v = w
-            .feedback(Duration::from_secs(1))
-            .await
-            .unwrap()
-            .vel_estimate_turns_s;
-        if (v - vel_turns_s).abs() < 0.05 {
-            break;
+        od.poll().unwrap();
+        if let Some(e) = &od.mirror(node).encoder_estimates {
+            v = e.value.vel_estimate_turns_s;
+            if (v - vel).abs() < 0.05 {
+                break;
+            }
         }
         tokio::time::sleep(Duration::from_millis(10)).await;
     }
-    w.disable(Duration::from_secs(2)).await.unwrap();
+    od.axis(node)
+        .unwrap()
+        .request_state_async(AxisState::Idle, Duration::from_secs(2))
+        .await
+        .unwrap();
     v
 }
 
 #[tokio::test]
-async fn one_trait_drives_a_wheel_over_ascii_and_can() {
-    let mut l = link(MockConfig::v05(n(0), n(1)).map_axes(MockAxisConfig::calibrated));
-    let v = spin(
-        &mut AsciiAxis {
-            board: &mut l.od,
-            axis: 1,
-        },
-        1.5,
-    )
-    .await;
+async fn one_driver_drives_a_wheel_over_ascii_and_can() {
+    // Over ASCII: the board on a pty, the link's thread between it and the driver.
+    let pair = pty_pair().unwrap();
+    let mock = Arc::new(Mutex::new(AsciiMock::new(
+        MockConfig::v05(n(0), n(1)).map_axes(MockAxisConfig::calibrated),
+    )));
+    drivebus_drivers::sim::odrive::ascii::serve(Arc::clone(&mock), pair.device_end);
+    let settings = AsciiLinkSettings {
+        dialect: Dialect::V05,
+        reply_timeout: Duration::from_secs(1),
+        feedback_period: Duration::from_millis(10),
+        state_period: Duration::from_millis(20),
+    };
+    let ports = [AsciiPortSpec {
+        path: pair.path.clone(),
+        framing: ODRIVE_FRAMING,
+        nodes: vec![n(0), n(1)],
+    }];
+    let link = AsciiWheelBus::open("ascii", &ports, settings).unwrap();
+    let mut od: OdriveBus<WheelBus<VirtualSocket>> = OdriveBus::new(
+        WheelBus::Ascii(link),
+        Dialect::V05,
+        Arc::new(MonotonicClock::new()),
+    );
+    let v = spin(&mut od, n(1), 1.5).await;
     assert!((v - 1.5).abs() < 0.05, "ascii {v}");
+    drop(pair.host_end);
 
+    // On CAN: the same driver and calls on a virtual bus socket.
     let bus = drivebus_drivers::can::VirtualBus::new("vtrait");
     let rt = realtime::spawn(vec![MockOdrive::new(
         bus.socket(),
         MockConfig::v06(n(3)).map_axes(MockAxisConfig::calibrated),
     )]);
-    let mut od = OdriveBus::new(bus.socket(), Dialect::V06, Arc::new(MonotonicClock::new()));
-    od.add_axis(n(3), AxisConfig::default()).unwrap();
-    let v = spin(&mut od.axis(n(3)).unwrap(), 1.5).await;
+    let mut od = OdriveBus::new(
+        WheelBus::Can(bus.socket()),
+        Dialect::V06,
+        Arc::new(MonotonicClock::new()),
+    );
+    let v = spin(&mut od, n(3), 1.5).await;
     assert!((v - 1.5).abs() < 0.05, "can {v}");
     rt.stop();
 }

@@ -1,5 +1,6 @@
 //! End to end: `drivebus run --sim-config tools/examples/forklift-ascii.toml`, the wheels over
-//! ODrive ASCII on the mocks' pseudo-terminals; `--config` and `--sim-time` refuse `[ascii]`.
+//! ODrive ASCII on the mocks' pseudo-terminals; `drivebus run --config` with `[ascii]` on the
+//! hardware path, its ports pseudo-terminals served by `drivebus sim odrive --serial`.
 
 mod cli_support;
 
@@ -81,11 +82,122 @@ fn run_sim_config_ascii_brings_the_wheels_up_over_ptys_and_reports_the_link() {
     assert!(stderr.contains("ODrive ASCII ports /dev/pts/"), "{stderr}");
 }
 
+/// A fake sysfs tree for the lift's fast-loop I/O of the example: `iio:device0` with two
+/// 12-bit channels (2.5 V full scale) and the quadrature counters `counter0/count0` and
+/// `counter1/count0`, in `dir`.
+fn fake_lift_sysfs(dir: &std::path::Path) {
+    let iio = dir.join("bus/iio/devices/iio:device0");
+    std::fs::create_dir_all(&iio).expect("mkdir iio");
+    for ch in 0..2 {
+        for (file, text) in [
+            ("raw", "0\n"),
+            ("scale", "0.610351562\n"),
+            ("raw_available", "[0 1 4095]\n"),
+        ] {
+            std::fs::write(iio.join(format!("out_voltage{ch}_{file}")), text).expect("iio file");
+        }
+    }
+    for n in 0..2 {
+        let count = dir.join(format!("bus/counter/devices/counter{n}/count0"));
+        std::fs::create_dir_all(&count).expect("mkdir counter");
+        for (file, text) in [
+            ("count", "1000\n"),
+            ("function", "quadrature x4\n"),
+            ("enable", "0\n"),
+        ] {
+            std::fs::write(count.join(file), text).expect("counter file");
+        }
+    }
+}
+
 #[test]
-fn run_config_and_sim_time_refuse_ascii_wheels_naming_the_way_that_runs() {
-    let out = run(&["run", "--config", EXAMPLE, "--duration", "1"]);
-    assert_one_error_line(&out, &["[ascii]", "--sim-config"]);
-    assert_ne!(out.status.code(), Some(0));
+fn run_config_ascii_runs_the_hardware_path_on_mock_boards_over_ptys() {
+    // The boards: two mock ODrive v3.6 (0.5), each on its own pseudo-terminal; the amplifiers:
+    // two mock MR-J4 in speed control on a third; the lift I/O: a fake sysfs tree.
+    let (_board_a, port_a) =
+        cli_support::sim_odrive_serial(&["--nodes", "0,1", "--dialect", "0.5", "--calibrated"]);
+    let (_board_b, port_b) =
+        cli_support::sim_odrive_serial(&["--nodes", "2,3", "--dialect", "0.5", "--calibrated"]);
+    let (_stations, line) =
+        cli_support::sim_mrj4(&["--stations", "0,1", "--mode", "speed", "--baud", "57600"]);
+    let config = stall_proof_ascii_config("run_config_ascii");
+    let dir = std::path::Path::new(&config)
+        .parent()
+        .expect("scratch dir")
+        .to_owned();
+    let sysfs = dir.join("sys");
+    fake_lift_sysfs(&sysfs);
+    let root = sysfs.display().to_string();
+    let mut text = std::fs::read_to_string(&config).expect("the scratch config");
+    for (from, to) in [
+        ("path = \"/dev/ttyACM0\"", format!("path = \"{port_a}\"")),
+        ("path = \"/dev/ttyACM1\"", format!("path = \"{port_b}\"")),
+        ("port = \"/dev/ttyUSB0\"", format!("port = \"{line}\"")),
+        ("startup_wait_ms = 3500", "startup_wait_ms = 200".to_owned()),
+        (
+            "counter = { counter = 0, count = 0 }",
+            format!("counter = {{ counter = 0, count = 0, sysfs_root = \"{root}\" }}"),
+        ),
+        (
+            "counter = { counter = 1, count = 0 }",
+            format!("counter = {{ counter = 1, count = 0, sysfs_root = \"{root}\" }}"),
+        ),
+        (
+            "dac = { device = 0, channel = 0, ",
+            format!(
+                "dac = {{ device = 0, channel = 0, sysfs_root = \"{root}\", terminal_gain = 8.0, terminal_offset_v = -10.0, "
+            ),
+        ),
+        (
+            "dac = { device = 0, channel = 1, ",
+            format!(
+                "dac = {{ device = 0, channel = 1, sysfs_root = \"{root}\", terminal_gain = 8.0, terminal_offset_v = -10.0, "
+            ),
+        ),
+    ] {
+        assert!(text.contains(from), "the ASCII example lacks {from:?}");
+        text = text.replacen(from, &to, 1);
+    }
+    std::fs::write(&config, text).expect("write the config");
+    let out = cli_support::drivebus_run(&["run", "--config", &config, "--duration", "3", "--json"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let m: serde_json::Value = serde_json::from_slice(&out.stdout).expect("the JSON report");
+    assert_eq!(m["bringup"]["ok"], true, "{stderr}");
+    let axes = m["bringup"]["axes"].as_array().expect("axes");
+    assert_eq!(axes.len(), 4, "{axes:?}");
+    assert!(
+        axes.iter().all(|a| a["axis_state"] == "ClosedLoopControl"),
+        "{axes:?}"
+    );
+    let boards = m["wheel_link"].as_array().expect("wheel_link");
+    assert_eq!(boards.len(), 2, "{boards:?}");
+    for (b, nodes) in boards.iter().zip([[0, 1], [2, 3]]) {
+        assert_eq!(b["nodes"], serde_json::json!(nodes), "{b}");
+        assert!(b["counts"]["replies"].as_u64() > Some(0), "{b}");
+        assert!(b["counts"]["rounds"].as_u64() > Some(0), "{b}");
+        assert_eq!(b["counts"]["garbled"], 0, "{b}");
+        assert_eq!(b["counts"]["timeouts"], 0, "{b}");
+    }
+    assert!(
+        stderr.contains(&format!("ODrive ASCII {port_a}, {port_b}")),
+        "{stderr}"
+    );
+    // The shutdown idled every axis over the link and switched both amplifiers off.
+    assert_eq!(
+        m["shutdown"]["idle_confirmed"],
+        serde_json::json!([0, 1, 2, 3]),
+        "{stderr}"
+    );
+    assert_eq!(
+        m["shutdown"]["servo_off"],
+        serde_json::json!([0, 1]),
+        "{stderr}"
+    );
+}
+
+#[test]
+fn run_sim_time_refuses_ascii_wheels_naming_the_way_that_runs() {
     let out = run(&[
         "run",
         "--sim-config",

@@ -22,10 +22,11 @@
 //!   [`OdriveEvent::NodeIdConflict`], heartbeats much faster than the period
 //!   [`OdriveEvent::SuspectedNodeIdConflict`].
 //! * [`ascii::AsciiOdrive`]: the same axis operations over the ASCII protocol on any async byte
-//!   stream (serial port, pty), timeouts on every reply; [`WheelDrive`] is the one trait the
-//!   runtime drives a wheel through on either protocol.
+//!   stream (serial port, pty), timeouts on every reply (tools and bring-up; it waits).
 //! * [`ascii_link::AsciiWheelBus`]: the wheels' boards over ASCII as one CAN Simple bus, one link
-//!   thread per serial port, so the runtime's driver and cycle are the same on both protocols.
+//!   thread per serial port, so the runtime's driver and cycle are the same on both protocols;
+//!   [`WheelBus`] is either transport: the one seam ([`crate::can::CanBus`] under
+//!   [`OdriveBus`]) the runtime drives its wheels through.
 //! * [`replay`]: run the driver against a recorded candump log, checking its frames byte for byte.
 //! * [`errors`]: every error word of an axis by name, over CAN ([`read_errors_can`]) or ASCII
 //!   ([`AsciiOdrive::read_errors`]); [`config`]: the configuration by property path, over ASCII or
@@ -77,4 +78,4 @@ pub use mirror::{
 };
 pub use node_set::NodeSet;
 pub use readout::Readout;
-pub use wheel::{AsciiAxis, WheelDrive};
+pub use wheel::WheelBus;

@@ -1,137 +1,78 @@
-//! The one wheel-drive trait the runtime drives a wheel through, over CAN or ASCII alike.
+//! The wheels' bus: the one seam the runtime drives its wheel axes through, whichever transport
+//! carries them.
+//!
+//! The seam is [`CanBus`] under one [`OdriveBus`](super::OdriveBus): the CAN Simple messages
+//! are the wheel interface (setpoints, state requests, Estop, Clear_Errors in; heartbeats and
+//! encoder estimates out), and the driver's axis mirrors, silence detection and events are
+//! written once. On CAN the bus is a socket; over the ODrive ASCII protocol it is
+//! [`AsciiWheelBus`], whose link threads translate the same messages into ASCII lines and the
+//! answers back into frames, so the control cycle only ever queues and takes frames and never
+//! waits on a serial reply. [`WheelBus`] is either, so one machine type runs both.
 
-use std::future::Future;
-use std::time::Duration;
+use drivebus_protocol::CanFrame;
 
-use drivebus_protocol::odrive::can::AxisState;
+use super::ascii_link::{AsciiLinkHealth, AsciiWheelBus};
+use crate::can::{BusError, CanBus, ErrorClass, Filter, Received};
 
-use super::ascii::{AsciiError, AsciiOdrive};
-use super::axis::Axis;
-use super::error::OdriveError;
-use super::mirror::EncoderEstimates;
-use crate::can::CanBus;
-
-/// The operations a wheel needs, with the same meaning on both protocols.
-pub trait WheelDrive {
-    /// The error of the protocol.
-    type Error: std::error::Error + Send + Sync + 'static;
-
-    /// Enter CLOSED_LOOP_CONTROL, confirmed by the device within `timeout`.
-    fn enable(&mut self, timeout: Duration) -> impl Future<Output = Result<(), Self::Error>>;
-
-    /// Go to IDLE, confirmed within `timeout`.
-    fn disable(&mut self, timeout: Duration) -> impl Future<Output = Result<(), Self::Error>>;
-
-    /// Velocity setpoint, turns/s, with torque feed-forward, N m.
-    fn set_velocity(
-        &mut self,
-        vel_turns_s: f32,
-        torque_ff_nm: f32,
-    ) -> impl Future<Output = Result<(), Self::Error>>;
-
-    /// Torque setpoint, N m.
-    fn set_torque(&mut self, torque_nm: f32) -> impl Future<Output = Result<(), Self::Error>>;
-
-    /// Position and velocity estimates (fresh within `timeout`).
-    fn feedback(
-        &mut self,
-        timeout: Duration,
-    ) -> impl Future<Output = Result<EncoderEstimates, Self::Error>>;
-
-    /// Clear latched errors.
-    fn clear_errors(&mut self) -> impl Future<Output = Result<(), Self::Error>>;
-}
-
-impl<B: CanBus> WheelDrive for Axis<'_, B> {
-    type Error = OdriveError;
-
-    async fn enable(&mut self, timeout: Duration) -> Result<(), OdriveError> {
-        self.request_state_async(AxisState::ClosedLoopControl, timeout)
-            .await
-            .map(|_| ())
-    }
-
-    async fn disable(&mut self, timeout: Duration) -> Result<(), OdriveError> {
-        self.request_state_async(AxisState::Idle, timeout)
-            .await
-            .map(|_| ())
-    }
-
-    async fn set_velocity(
-        &mut self,
-        vel_turns_s: f32,
-        torque_ff_nm: f32,
-    ) -> Result<(), OdriveError> {
-        use drivebus_protocol::odrive::can::{ControlMode, InputMode};
-        // ASCII `v` switches to VELOCITY_CONTROL; on CAN send the mode when it changes.
-        if self.commanded_mode() != Some(ControlMode::VelocityControl) {
-            self.set_controller_mode(ControlMode::VelocityControl, InputMode::Passthrough)?;
-        }
-        self.set_input_vel(vel_turns_s, torque_ff_nm)
-    }
-
-    async fn set_torque(&mut self, torque_nm: f32) -> Result<(), OdriveError> {
-        use drivebus_protocol::odrive::can::{ControlMode, InputMode};
-        if self.commanded_mode() != Some(ControlMode::TorqueControl) {
-            self.set_controller_mode(ControlMode::TorqueControl, InputMode::Passthrough)?;
-        }
-        self.set_input_torque(torque_nm)
-    }
-
-    async fn feedback(&mut self, timeout: Duration) -> Result<EncoderEstimates, OdriveError> {
-        self.read_async::<EncoderEstimates>(timeout)
-            .await
-            .map(|s| s.value)
-    }
-
-    async fn clear_errors(&mut self) -> Result<(), OdriveError> {
-        Axis::clear_errors(self)
-    }
-}
-
-/// One axis of an ASCII-connected board.
+/// The wheels' bus of a machine: CAN sockets of type `C`, or the boards over ODrive ASCII.
 #[derive(Debug)]
-pub struct AsciiAxis<'a, S> {
-    /// The board.
-    pub board: &'a mut AsciiOdrive<S>,
-    /// Axis index on the board.
-    pub axis: u8,
+pub enum WheelBus<C> {
+    /// The wheels on a CAN bus.
+    Can(C),
+    /// The wheels' boards over ODrive ASCII, one serial port per board.
+    Ascii(AsciiWheelBus),
 }
 
-impl<S: tokio::io::AsyncRead + tokio::io::AsyncWrite + Unpin> WheelDrive for AsciiAxis<'_, S> {
-    type Error = AsciiError;
+impl<C> WheelBus<C> {
+    /// The boards' link counters when the wheels are over ASCII; `None` on CAN.
+    pub fn ascii_health(&self) -> Option<std::sync::Arc<AsciiLinkHealth>> {
+        match self {
+            WheelBus::Can(_) => None,
+            WheelBus::Ascii(a) => Some(a.health()),
+        }
+    }
+}
 
-    async fn enable(&mut self, timeout: Duration) -> Result<(), AsciiError> {
-        self.board
-            .request_state(self.axis, AxisState::ClosedLoopControl, timeout)
-            .await
+impl<C: CanBus + Send> CanBus for WheelBus<C> {
+    fn interface(&self) -> &str {
+        match self {
+            WheelBus::Can(s) => s.interface(),
+            WheelBus::Ascii(s) => s.interface(),
+        }
     }
 
-    async fn disable(&mut self, timeout: Duration) -> Result<(), AsciiError> {
-        self.board
-            .request_state(self.axis, AxisState::Idle, timeout)
-            .await
+    fn try_send(&mut self, frame: &CanFrame) -> Result<(), BusError> {
+        match self {
+            WheelBus::Can(s) => s.try_send(frame),
+            WheelBus::Ascii(s) => s.try_send(frame),
+        }
     }
 
-    async fn set_velocity(
-        &mut self,
-        vel_turns_s: f32,
-        torque_ff_nm: f32,
-    ) -> Result<(), AsciiError> {
-        self.board
-            .set_input_vel(self.axis, vel_turns_s, torque_ff_nm)
-            .await
+    fn try_recv(&mut self) -> Result<Option<Received>, BusError> {
+        match self {
+            WheelBus::Can(s) => s.try_recv(),
+            WheelBus::Ascii(s) => s.try_recv(),
+        }
     }
 
-    async fn set_torque(&mut self, torque_nm: f32) -> Result<(), AsciiError> {
-        self.board.set_input_torque(self.axis, torque_nm).await
+    async fn recv(&mut self) -> Result<Received, BusError> {
+        match self {
+            WheelBus::Can(s) => s.recv().await,
+            WheelBus::Ascii(s) => s.recv().await,
+        }
     }
 
-    async fn feedback(&mut self, timeout: Duration) -> Result<EncoderEstimates, AsciiError> {
-        self.board.feedback_within(self.axis, timeout).await
+    fn set_filters(&mut self, filters: &[Filter]) -> Result<(), BusError> {
+        match self {
+            WheelBus::Can(s) => s.set_filters(filters),
+            WheelBus::Ascii(s) => s.set_filters(filters),
+        }
     }
 
-    async fn clear_errors(&mut self) -> Result<(), AsciiError> {
-        self.board.clear_errors().await
+    fn set_error_classes(&mut self, classes: ErrorClass) -> Result<(), BusError> {
+        match self {
+            WheelBus::Can(s) => s.set_error_classes(classes),
+            WheelBus::Ascii(s) => s.set_error_classes(classes),
+        }
     }
 }

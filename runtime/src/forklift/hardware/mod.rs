@@ -13,7 +13,9 @@
 //!   train is wired to it.
 //!
 //! - the wheels' ODrive ASCII ports ([`ascii`]) when the config has `[ascii]` instead of CAN
-//!   wheels.
+//!   wheels: one link thread per port ([`AsciiWheelBus`]), no CAN socket for the wheels.
+//!
+//! [`AsciiWheelBus`]: drivebus_drivers::odrive::ascii_link::AsciiWheelBus
 //!
 //! Every failure is a [`HardwareError`] naming the device and the fix.
 //!
@@ -35,7 +37,8 @@ use drivebus_drivers::mrj4::io::counter::CounterEncoder;
 use drivebus_drivers::mrj4::io::iio_dac::IioDac;
 use drivebus_drivers::mrj4::io::sysfs::DEFAULT_SYSFS_ROOT;
 use drivebus_drivers::mrj4::settings::Mrj4Settings;
-use drivebus_drivers::odrive::MonotonicClock;
+use drivebus_drivers::odrive::ascii_link::AsciiLinkError;
+use drivebus_drivers::odrive::{MonotonicClock, WheelBus};
 use drivebus_drivers::serial::SerialError;
 use thiserror::Error;
 
@@ -50,6 +53,14 @@ pub enum HardwareError {
     /// The config has no CAN bus.
     #[error("the config has no [[can]] bus (fix: add a [[can]] table with the wheel nodes)")]
     NoBus,
+    /// The wheels' ODrive ASCII link could not be opened.
+    #[error(
+        "wheels over ODrive ASCII: {source} (fix: check the board is plugged in and powered (`ls /dev/ttyACM* /dev/ttyUSB*`), the [[ascii.port]] path, and that this user may open it (group dialout))"
+    )]
+    WheelLink {
+        /// The link error (names the port).
+        source: AsciiLinkError,
+    },
     /// The CAN interface does not exist.
     #[error(
         "CAN interface {iface}: no such interface (fix: plug in / load the adapter's driver and check `ip link show`; then `ip link set {iface} up type can bitrate {bitrate}`)"
@@ -196,8 +207,9 @@ impl Default for HardwareOptions {
 /// The machine's real devices, opened from the config.
 #[derive(Debug)]
 pub struct Hardware {
-    /// The socket on CAN bus 0 (`[[can]]` 0, the machine's wheel axes).
-    pub can: SocketCanBus,
+    /// The wheels' bus: the socket on CAN bus 0 (`[[can]]` 0, the machine's wheel axes), or
+    /// with `[ascii]` the boards' ODrive ASCII link (then `[[can]]` 0 only names the nodes).
+    pub wheels: WheelBus<SocketCanBus>,
     /// The sockets on the other `[[can]]` buses, in config order.
     pub other_buses: Vec<SocketCanBus>,
     /// The clock every ODrive driver stamps arrivals with.
@@ -210,19 +222,25 @@ pub struct Hardware {
     pub lift_in: [CounterEncoder; 2],
 }
 
-/// Open every device `config` names: the CAN buses, the RS-422 line parameters and the lift I/O.
+/// Open every device `config` names: the wheels' bus (CAN, or the ASCII ports of `[ascii]`),
+/// the other CAN buses, the RS-422 line parameters and the lift I/O.
 pub fn open(config: &ForkliftConfig, options: &HardwareOptions) -> Result<Hardware, HardwareError> {
     let clock = MonotonicClock::new();
     let mut buses = config.can.iter();
     let first = buses.next().ok_or(HardwareError::NoBus)?;
-    let can = open_can_bus(&options.sysfs_root, first)?;
+    let wheels = match ascii::open_wheel_link(config, None)
+        .map_err(|source| HardwareError::WheelLink { source })?
+    {
+        Some(link) => WheelBus::Ascii(link),
+        None => WheelBus::Can(open_can_bus(&options.sysfs_root, first)?),
+    };
     let other_buses = buses
         .map(|b| open_can_bus(&options.sysfs_root, b))
         .collect::<Result<Vec<_>, _>>()?;
     let line = Rs422Line::from_config(config, &options.mrj4)?;
     let (lift_out, lift_in) = open_lift_io(&config.lift_io, &options.mrj4.gear)?;
     Ok(Hardware {
-        can,
+        wheels,
         other_buses,
         clock,
         line,

@@ -1,6 +1,6 @@
 //! The devices a run drives, whatever they are: a plant's mocks (on either clock) or the real
-//! hardware a config names. The runner is generic over the CAN socket `B` (virtual bus or
-//! SocketCAN), the lift command output `A` and encoder input `E`; the RS-422 line's medium is
+//! hardware a config names. The runner is generic over the wheels' bus `B` (a virtual-bus or
+//! SocketCAN socket, or a [`WheelBus`]: CAN or the ODrive ASCII link), the lift command output `A` and encoder input `E`; the RS-422 line's medium is
 //! a [`LineMedium`] (a serial device, or an in-memory line to mock stations).
 
 use std::sync::Arc;
@@ -11,8 +11,8 @@ use drivebus_drivers::mrj4::io::iio_dac::IioDac;
 use drivebus_drivers::mrj4::io::simulated::{SimAnalogOut, SimEncoderIn};
 use drivebus_drivers::mrj4::io::{AnalogOut, EncoderIn};
 use drivebus_drivers::mrj4::settings::Mrj4Settings;
-use drivebus_drivers::odrive::ascii_link::{AsciiLinkError, AsciiLinkHealth, AsciiWheelBus};
-use drivebus_drivers::odrive::{Clock, OdriveBus};
+use drivebus_drivers::odrive::ascii_link::{AsciiLinkError, AsciiLinkHealth};
+use drivebus_drivers::odrive::{Clock, OdriveBus, WheelBus};
 use drivebus_protocol::odrive::can::Dialect;
 
 use crate::forklift::config::ForkliftConfig;
@@ -70,55 +70,62 @@ impl<S: CanBus> Devices<S, SimAnalogOut, SimEncoderIn> {
     }
 }
 
-impl Devices<AsciiWheelBus, SimAnalogOut, SimEncoderIn> {
-    /// A plant's devices with the wheels over ODrive ASCII (`config` has `[ascii]`): the ODrive
-    /// driver on the wheel link to the plant's boards at `ports` (their pseudo-terminals, board
-    /// by board), stamping with the plant's clock; no bus monitor (there is no CAN bus).
-    pub fn from_ascii_plant<S: CanBus>(
+impl<S: CanBus + Send> Devices<WheelBus<S>, SimAnalogOut, SimEncoderIn> {
+    /// A plant's devices on the machine's [`WheelBus`]: with `[ascii]` in `config`, the ODrive
+    /// driver on the wheel link to the plant's boards at `ascii_ports` (their pseudo-terminals,
+    /// board by board) and no bus monitor (there is no CAN bus); without it, as
+    /// [`Devices::from_plant`] on the plant's CAN sockets.
+    pub fn from_plant_wheels(
         devices: PlantDevices<S>,
         config: &ForkliftConfig,
-        ports: &[std::path::PathBuf],
+        ascii_ports: &[std::path::PathBuf],
     ) -> Result<Self, AsciiLinkError> {
-        let bus = open_wheel_link(config, Some(ports))?.ok_or_else(|| AsciiLinkError::Nodes {
-            path: std::path::PathBuf::from("[ascii]"),
-            problem: "the config has no [ascii] table".into(),
-        })?;
-        let wheel_link = Some(bus.health());
+        let (bus, monitor) = match open_wheel_link(config, Some(ascii_ports))? {
+            Some(link) => (WheelBus::Ascii(link), None),
+            None => (
+                WheelBus::Can(devices.can),
+                Some(WheelBus::Can(devices.monitor)),
+            ),
+        };
         Ok(Self {
+            wheel_link: bus.ascii_health(),
             odrive: OdriveBus::new(bus, dialect_of(config), Arc::clone(&devices.clock)),
             clock: devices.clock,
-            monitor: None,
+            monitor,
             lift_out: devices.lift_out,
             lift_in: devices.lift_in,
             line: devices.line,
             medium: devices.medium,
             mrj4: config.mrj4.clone(),
-            wheel_link,
         })
     }
 }
 
-impl Devices<SocketCanBus, IioDac, CounterEncoder> {
-    /// The opened hardware of `config`: the ODrive driver on the socket of its first bus in
-    /// that bus's dialect, stamping with the hardware clock, and a monitor socket on the same
-    /// interface; `mrj4` are the settings the hardware was opened with.
+impl Devices<WheelBus<SocketCanBus>, IioDac, CounterEncoder> {
+    /// The opened hardware of `config`: the ODrive driver on its wheel bus (the socket of its
+    /// first `[[can]]` bus, or the ODrive ASCII link of `[ascii]`) in that bus's dialect,
+    /// stamping with the hardware clock, and on CAN a monitor socket on the same interface;
+    /// `mrj4` are the settings the hardware was opened with.
     pub fn from_hardware(
         hardware: Hardware,
         config: &ForkliftConfig,
         mrj4: Mrj4Settings,
     ) -> Result<Self, BusError> {
-        let interface = config.can.first().map_or("can0", |b| b.interface.as_str());
         let clock: Arc<dyn Clock> = Arc::new(hardware.clock);
+        let monitor = match &hardware.wheels {
+            WheelBus::Can(can) => Some(WheelBus::Can(SocketCanBus::open(can.interface())?)),
+            WheelBus::Ascii(_) => None,
+        };
         Ok(Self {
-            odrive: OdriveBus::new(hardware.can, dialect_of(config), Arc::clone(&clock)),
+            wheel_link: hardware.wheels.ascii_health(),
+            odrive: OdriveBus::new(hardware.wheels, dialect_of(config), Arc::clone(&clock)),
             clock,
-            monitor: Some(SocketCanBus::open(interface)?),
+            monitor,
             lift_out: hardware.lift_out,
             lift_in: hardware.lift_in,
             line: hardware.line,
             medium: LineMedium::Serial,
             mrj4,
-            wheel_link: None,
         })
     }
 }

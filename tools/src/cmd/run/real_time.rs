@@ -10,13 +10,11 @@ use std::sync::atomic::AtomicBool;
 use std::time::Duration;
 
 use drivebus_drivers::can::{CanBus, CanIface};
-use drivebus_drivers::mrj4::io::simulated::{SimAnalogOut, SimEncoderIn};
 use drivebus_drivers::mrj4::io::{AnalogOut, EncoderIn};
-use drivebus_drivers::odrive::ascii_link::AsciiWheelBus;
 use drivebus_runtime::forklift::config::ForkliftConfig;
 use drivebus_runtime::forklift::hardware::{self, HardwareOptions};
 use drivebus_runtime::forklift::plant::SimFaults;
-use drivebus_runtime::forklift::plant::real_time::{self as plant, PlantBus, PlantSocket};
+use drivebus_runtime::forklift::plant::real_time::{self as plant, PlantBus};
 use drivebus_runtime::forklift::runner::{
     Devices, OPERATOR_RATE_HZ, RealTime, RunOptions, RunSink, Runner, install_sigint,
 };
@@ -122,23 +120,19 @@ pub fn run_sim(args: &RunArgs, duration_s: Option<f64>) -> Result<(), ToolError>
     let fleet = super::fleet::join(&args.fleet)?;
     let options = options(args, duration_s, mission);
     let stop = Arc::clone(&options.stop);
-    let (header, runner) = if config.ascii.is_some() {
+    let header = if config.ascii.is_some() {
         let ports: Vec<String> = plant
             .ascii_ports()
             .iter()
             .map(|p| p.display().to_string())
             .collect();
-        let header = wheels(&format!("ODrive ASCII ports {}", ports.join(", ")));
-        let devices =
-            Devices::from_ascii_plant(devices, &config, plant.ascii_ports()).map_err(failed)?;
-        let runner = start(&header, &config, devices, options)?;
-        (header, AnyRunner::Ascii(Box::new(runner)))
+        wheels(&format!("ODrive ASCII ports {}", ports.join(", ")))
     } else {
-        let header = wheels(&bus_name);
-        let devices = Devices::from_plant(devices, &config);
-        let runner = start(&header, &config, devices, options)?;
-        (header, AnyRunner::Can(Box::new(runner)))
+        wheels(&bus_name)
     };
+    let devices =
+        Devices::from_plant_wheels(devices, &config, plant.ascii_ports()).map_err(failed)?;
+    let runner = start(&header, &config, devices, options)?;
     let addr = runner.operator_socket();
     let key_file = if mission == MissionArg::None {
         let path = demo_key_file(&config)?;
@@ -159,13 +153,8 @@ pub fn run_sim(args: &RunArgs, duration_s: Option<f64>) -> Result<(), ToolError>
         None
     };
     // The sink is made last: the live view takes the terminal over.
-    let result =
-        match runner {
-            AnyRunner::Can(r) => sink(args, &header, stop, fleet, &config, &*r)
-                .and_then(|s| r.run(s).map_err(failed)),
-            AnyRunner::Ascii(r) => sink(args, &header, stop, fleet, &config, &*r)
-                .and_then(|s| r.run(s).map_err(failed)),
-        };
+    let result = sink(args, &header, stop, fleet, &config, &runner)
+        .and_then(|s| runner.run(s).map_err(failed));
     if let Some(path) = key_file
         && let Some(dir) = path.parent()
     {
@@ -174,23 +163,6 @@ pub fn run_sim(args: &RunArgs, duration_s: Option<f64>) -> Result<(), ToolError>
     let report = result?;
     drop(plant);
     finish(args, &header, &report)
-}
-
-/// The simulated machine's runner with its wheels on CAN or over ODrive ASCII.
-enum AnyRunner {
-    /// On the plant's CAN bus.
-    Can(Box<Runner<RealTime, PlantSocket, SimAnalogOut, SimEncoderIn>>),
-    /// Over ODrive ASCII on the mocks' pseudo-terminals.
-    Ascii(Box<Runner<RealTime, AsciiWheelBus, SimAnalogOut, SimEncoderIn>>),
-}
-
-impl AnyRunner {
-    fn operator_socket(&self) -> std::net::SocketAddr {
-        match self {
-            AnyRunner::Can(r) => r.operator_socket(),
-            AnyRunner::Ascii(r) => r.operator_socket(),
-        }
-    }
 }
 
 /// The real machine of `--config`.
@@ -206,13 +178,6 @@ pub fn run_hardware(args: &RunArgs, path: &Path, duration_s: Option<f64>) -> Res
         ));
     }
     let config = ForkliftConfig::load(path).map_err(failed)?;
-    if config.ascii.is_some() {
-        return Err(failed(format!(
-            "{}: wheels over ODrive ASCII ([ascii]) run on the simulated machine only so far (drivebus run --sim-config {}); the hardware runner opens CAN wheel buses",
-            path.display(),
-            path.display()
-        )));
-    }
     let hw_options = HardwareOptions::for_config(&config);
     let hw = hardware::open(&config, &hw_options).map_err(failed)?;
     let iface = config
@@ -220,10 +185,21 @@ pub fn run_hardware(args: &RunArgs, path: &Path, duration_s: Option<f64>) -> Res
         .first()
         .map(|b| b.interface.clone())
         .ok_or_else(|| failed("the config has no [[can]] bus"))?;
+    let wheels = match &config.ascii {
+        Some(ascii) => {
+            let ports: Vec<String> = ascii
+                .ports
+                .iter()
+                .map(|p| p.path.display().to_string())
+                .collect();
+            format!("ODrive ASCII {}", ports.join(", "))
+        }
+        None => format!("CAN {iface}"),
+    };
     let devices = Devices::from_hardware(hw, &config, hw_options.mrj4.clone())
         .map_err(|e| failed(format!("CAN interface {iface}: bus monitor socket: {e}")))?;
     let header = format!(
-        "{} (CAN {iface}, RS-422 {}), {}",
+        "{} ({wheels}, RS-422 {}), {}",
         path.display(),
         config.serial.port.display(),
         length(duration_s)

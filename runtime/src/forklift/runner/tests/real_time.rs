@@ -12,6 +12,7 @@ use std::time::Duration;
 
 use drivebus_protocol::mrj4::alarm::AlarmNo;
 
+use drivebus_drivers::can::CanBus;
 use drivebus_drivers::mrj4::io::simulated::{SimAnalogOut, SimEncoderIn};
 
 use crate::forklift::config::ForkliftConfig;
@@ -138,6 +139,18 @@ fn start_with(
 ) -> Running {
     let (plant, devices) = real_time::start(&config, PlantBus::Virtual, faults).expect("plant");
     let devices = live_devices(devices, &config);
+    spawn_run(&config, plant, devices, script, until)
+}
+
+/// Bring the machine of `config` up on `devices` (the plant's, on whatever wheel bus `B`),
+/// start the operator (if any) and run it on its own thread until `until`.
+pub(super) fn spawn_run<B: CanBus + Send + 'static>(
+    config: &ForkliftConfig,
+    plant: RealTimePlant,
+    devices: Devices<B, SimAnalogOut, SimEncoderIn>,
+    script: Option<OperatorScript>,
+    until: Until,
+) -> Running {
     let stop = Arc::new(AtomicBool::new(false));
     // The mission (if any) is a real UDP client of the link, started with the run.
     let options = RunOptions {
@@ -146,7 +159,9 @@ fn start_with(
         mission: script,
         ..RunOptions::default()
     };
-    let live = LiveRun::bring_up(&config, devices, options).expect("bring-up");
+    let live =
+        Runner::<RealTime, B, SimAnalogOut, SimEncoderIn>::bring_up(config, devices, options)
+            .expect("bring-up");
     let operator_addr = live.operator_socket();
     let (tx, seen) = channel();
     let reached = Arc::new(AtomicBool::new(false));

@@ -4,27 +4,19 @@
 //! error and an emergency stop. Bounded waits (the run's duration), assertions on what happened.
 
 use std::sync::Arc;
-use std::sync::atomic::AtomicBool;
-use std::sync::mpsc::channel;
 
-use drivebus_drivers::mrj4::io::simulated::{SimAnalogOut, SimEncoderIn};
-use drivebus_drivers::odrive::ascii_link::{AsciiLinkHealth, AsciiWheelBus};
+use drivebus_drivers::odrive::ascii_link::AsciiLinkHealth;
 use drivebus_drivers::sim::odrive::AsciiFaults;
 
 use super::real_time::{
-    BOUND, REPLY_START_TIMEOUT_MS, Running, Seen, TestSink, Until, is_safety,
+    REPLY_START_TIMEOUT_MS, Running, Seen, Until, is_safety, spawn_run,
     wheels_turning_with_both_servos_on, widened,
 };
 use crate::forklift::config::ForkliftConfig;
 use crate::forklift::plant::SimFaults;
 use crate::forklift::plant::real_time::{self, PlantBus};
-use crate::forklift::runner::{
-    self as sim_run, Devices, RealTime, RunEvent, RunEventKind, RunOptions, Runner,
-};
+use crate::forklift::runner::{self as sim_run, Devices, OperatorScript, RunEvent, RunEventKind};
 use crate::safety::{SafetyEvent, StopKind, StopReason};
-
-/// The runner with the wheels over ASCII.
-type AsciiRun = Runner<RealTime, AsciiWheelBus, SimAnalogOut, SimEncoderIn>;
 
 const EXAMPLE: &str = include_str!("../../../../../tools/examples/forklift-ascii.toml");
 
@@ -51,35 +43,12 @@ fn start(until: Until) -> (Running, Arc<AsciiLinkHealth>) {
         real_time::start(&config, PlantBus::Virtual, SimFaults::default()).expect("plant");
     assert_eq!(plant.ascii_ports().len(), 2, "a pseudo-terminal per board");
     let mut devices =
-        Devices::from_ascii_plant(devices, &config, plant.ascii_ports()).expect("wheel link");
+        Devices::from_plant_wheels(devices, &config, plant.ascii_ports()).expect("wheel link");
     devices.line.settings.reply_start_timeout_ms = REPLY_START_TIMEOUT_MS;
     let health = devices.wheel_link.clone().expect("the link's counters");
-    let stop = Arc::new(AtomicBool::new(false));
-    let options = RunOptions {
-        duration: Some(BOUND),
-        stop: Arc::clone(&stop),
-        mission: Some(Box::new(sim_run::drive_and_lift)),
-        ..RunOptions::default()
-    };
-    let live = AsciiRun::bring_up(&config, devices, options).expect("bring-up over ASCII");
-    let operator_addr = live.operator_socket();
-    let (tx, seen) = channel();
-    let reached = Arc::new(AtomicBool::new(false));
-    let sink = TestSink {
-        tx,
-        stop,
-        reached: Arc::clone(&reached),
-        until,
-    };
-    let run = std::thread::spawn(move || live.run(Box::new(sink)));
+    let script: OperatorScript = Box::new(sim_run::drive_and_lift);
     (
-        Running {
-            plant,
-            seen,
-            reached,
-            run,
-            operator_addr,
-        },
+        spawn_run(&config, plant, devices, Some(script), until),
         health,
     )
 }
