@@ -1,6 +1,7 @@
 //! The wheels' ASCII link ([`AsciiWheelBus`]) against the ASCII mock on a pseudo-terminal: the
 //! CAN Simple driver on top of it brings an axis to closed loop and drives it as on CAN; a
-//! silent board sends no heartbeat; garbled replies are counted. Real time, bounded waits.
+//! silent board sends no heartbeat; garbled replies are counted; a 0.6 board's state poll
+//! carries its procedure result and error words into the heartbeat. Real time, bounded waits.
 
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -9,8 +10,12 @@ use drivebus_drivers::odrive::ascii::ODRIVE_FRAMING;
 use drivebus_drivers::odrive::ascii_link::{AsciiLinkSettings, AsciiPortSpec, AsciiWheelBus};
 use drivebus_drivers::odrive::{AxisConfig, MonotonicClock, OdriveBus};
 use drivebus_drivers::serial::pty_pair;
-use drivebus_drivers::sim::odrive::{AsciiFaults, AsciiMock, MockAxisConfig, MockConfig};
-use drivebus_protocol::odrive::can::{AxisState, Dialect, NodeId};
+use drivebus_drivers::sim::odrive::{
+    AsciiFaults, AsciiMock, InjectedError, MockAxisConfig, MockConfig,
+};
+use drivebus_protocol::odrive::can::{
+    AxisErrorWord, AxisState, NodeId, ODriveError06, ProcedureResult,
+};
 
 /// The longest any wait here may take.
 const WAIT: Duration = Duration::from_secs(10);
@@ -28,12 +33,20 @@ struct Rig {
 
 /// One mock v3.6 board (nodes 4 and 5 on axis0 and axis1) served on a pty, the link on it.
 fn rig() -> Rig {
+    rig_of(
+        MockConfig::v05(n(0), n(1)).map_axes(MockAxisConfig::calibrated),
+        &[n(4), n(5)],
+    )
+}
+
+/// The board of `cfg` served on a pty, the link on it with its axes as `nodes`.
+fn rig_of(cfg: MockConfig, nodes: &[NodeId]) -> Rig {
+    let dialect = cfg.dialect;
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(1)
         .enable_all()
         .build()
         .unwrap();
-    let cfg = MockConfig::v05(n(0), n(1)).map_axes(MockAxisConfig::calibrated);
     let mock = Arc::new(Mutex::new(AsciiMock::new(cfg)));
     let path = rt.block_on(async {
         let pair = pty_pair().unwrap();
@@ -47,10 +60,10 @@ fn rig() -> Rig {
         &[AsciiPortSpec {
             path,
             framing: ODRIVE_FRAMING,
-            nodes: vec![n(4), n(5)],
+            nodes: nodes.to_vec(),
         }],
         AsciiLinkSettings {
-            dialect: Dialect::V05,
+            dialect,
             reply_timeout: Duration::from_millis(100),
             feedback_period: Duration::from_millis(5),
             state_period: Duration::from_millis(20),
@@ -58,10 +71,10 @@ fn rig() -> Rig {
     )
     .unwrap();
     let health = bus.health();
-    let mut od = OdriveBus::new(bus, Dialect::V05, Arc::new(MonotonicClock::new()));
-    for id in [4, 5] {
+    let mut od = OdriveBus::new(bus, dialect, Arc::new(MonotonicClock::new()));
+    for &node in nodes {
         od.add_axis(
-            n(id),
+            node,
             AxisConfig {
                 heartbeat_period: Duration::from_millis(20),
                 ..AxisConfig::default()
@@ -165,4 +178,44 @@ fn a_silent_board_sends_no_heartbeat_and_garbled_replies_are_counted() {
         seq,
         "a silent board must send no heartbeat"
     );
+}
+
+#[test]
+fn a_0_6_board_s_state_poll_carries_the_procedure_result_and_both_error_words() {
+    // A single-axis 0.6 board, not calibrated: closed loop is refused with NOT_CALIBRATED.
+    let mut r = rig_of(MockConfig::v06(n(0)), &[n(7)]);
+    let heartbeat = |od: &OdriveBus<AsciiWheelBus>| od.mirror(n(7)).heartbeat.map(|h| h.value);
+    until(&mut r.od, "a heartbeat", |od| heartbeat(od).is_some());
+    let hb = heartbeat(&r.od).expect("waited for");
+    assert_eq!(
+        hb.procedure_result,
+        Some(ProcedureResult::Success),
+        "{hb:?}"
+    );
+    assert_eq!(hb.axis_error, AxisErrorWord::V06(ODriveError06::empty()));
+    r.od.axis(n(7))
+        .unwrap()
+        .set_axis_state(AxisState::ClosedLoopControl)
+        .unwrap();
+    until(&mut r.od, "NOT_CALIBRATED in the heartbeat", |od| {
+        heartbeat(od).is_some_and(|h| h.procedure_result == Some(ProcedureResult::NotCalibrated))
+    });
+    assert_eq!(r.od.mirror(n(7)).axis_state(), Some(AxisState::Idle));
+    // An error latched on the board: active_errors | disarm_reason is the heartbeat's word.
+    r.mock
+        .lock()
+        .unwrap()
+        .board_mut()
+        .raise_error(n(0), InjectedError::MotorOverTemp);
+    until(&mut r.od, "MOTOR_OVER_TEMP in the heartbeat", |od| {
+        heartbeat(od)
+            .is_some_and(|h| h.axis_error == AxisErrorWord::V06(ODriveError06::MOTOR_OVER_TEMP))
+    });
+    // Clear_Errors goes over the link as `sc`.
+    r.od.axis(n(7)).unwrap().clear_errors().unwrap();
+    until(&mut r.od, "the errors cleared", |od| {
+        heartbeat(od).is_some_and(|h| !h.has_error())
+    });
+    let c = r.health.total();
+    assert_eq!(c.errors(), 0, "{c:?}");
 }

@@ -110,17 +110,32 @@ fn fake_lift_sysfs(dir: &std::path::Path) {
     }
 }
 
-#[test]
-fn run_config_ascii_runs_the_hardware_path_on_mock_boards_over_ptys() {
-    // The boards: two mock ODrive v3.6 (0.5), each on its own pseudo-terminal; the amplifiers:
-    // two mock MR-J4 in speed control on a third; the lift I/O: a fake sysfs tree.
-    let (_board_a, port_a) =
-        cli_support::sim_odrive_serial(&["--nodes", "0,1", "--dialect", "0.5", "--calibrated"]);
-    let (_board_b, port_b) =
-        cli_support::sim_odrive_serial(&["--nodes", "2,3", "--dialect", "0.5", "--calibrated"]);
+/// `drivebus run --config` on the ASCII example with its boards replaced by mock ODrives of
+/// `dialect` over pseudo-terminals (`drivebus sim odrive --serial`), one per entry of `boards`
+/// (each the nodes of its axes), its RS-422 line by two mock MR-J4 in speed control on another
+/// (`drivebus sim mrj4`) and its lift I/O by a fake sysfs tree: the hardware path, run for 3 s.
+/// Returns the JSON report and stderr.
+fn run_config_on_mocks(name: &str, dialect: &str, boards: &[&[u8]]) -> (serde_json::Value, String) {
+    let mut mocks = Vec::new();
+    let mut ports = String::new();
+    for nodes in boards {
+        let list: Vec<String> = nodes.iter().map(u8::to_string).collect();
+        let (mock, path) = cli_support::sim_odrive_serial(&[
+            "--nodes",
+            &list.join(","),
+            "--dialect",
+            dialect,
+            "--calibrated",
+        ]);
+        mocks.push(mock);
+        ports.push_str(&format!(
+            "[[ascii.port]]\npath = \"{path}\"\nlink = \"usb\"\nnodes = [{}]\n\n",
+            list.join(", ")
+        ));
+    }
     let (_stations, line) =
         cli_support::sim_mrj4(&["--stations", "0,1", "--mode", "speed", "--baud", "57600"]);
-    let config = stall_proof_ascii_config("run_config_ascii");
+    let config = stall_proof_ascii_config(name);
     let dir = std::path::Path::new(&config)
         .parent()
         .expect("scratch dir")
@@ -128,10 +143,13 @@ fn run_config_ascii_runs_the_hardware_path_on_mock_boards_over_ptys() {
     let sysfs = dir.join("sys");
     fake_lift_sysfs(&sysfs);
     let root = sysfs.display().to_string();
-    let mut text = std::fs::read_to_string(&config).expect("the scratch config");
+    let text = std::fs::read_to_string(&config).expect("the scratch config");
+    // The example's two ports give way to the mocks' terminals.
+    let first = text.find("[[ascii.port]]").expect("the example's ports");
+    let lift = text.find("# --- lift").expect("the example's lift section");
+    let mut text = format!("{}{ports}{}", &text[..first], &text[lift..]);
     for (from, to) in [
-        ("path = \"/dev/ttyACM0\"", format!("path = \"{port_a}\"")),
-        ("path = \"/dev/ttyACM1\"", format!("path = \"{port_b}\"")),
+        ("dialect = \"0.5\"", format!("dialect = \"{dialect}\"")),
         ("port = \"/dev/ttyUSB0\"", format!("port = \"{line}\"")),
         ("startup_wait_ms = 3500", "startup_wait_ms = 200".to_owned()),
         (
@@ -160,9 +178,17 @@ fn run_config_ascii_runs_the_hardware_path_on_mock_boards_over_ptys() {
     }
     std::fs::write(&config, text).expect("write the config");
     let out = cli_support::drivebus_run(&["run", "--config", &config, "--duration", "3", "--json"]);
-    let stderr = String::from_utf8_lossy(&out.stderr);
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
     assert!(out.status.success(), "{stderr}");
     let m: serde_json::Value = serde_json::from_slice(&out.stdout).expect("the JSON report");
+    drop(mocks);
+    (m, stderr)
+}
+
+/// What every hardware run over ASCII must show: bring-up in closed loop on every axis, each
+/// board's link answering without an error, the shutdown idling every axis and switching both
+/// amplifiers off.
+fn assert_ran_over_ascii(m: &serde_json::Value, stderr: &str, boards: &[&[u8]]) {
     assert_eq!(m["bringup"]["ok"], true, "{stderr}");
     let axes = m["bringup"]["axes"].as_array().expect("axes");
     assert_eq!(axes.len(), 4, "{axes:?}");
@@ -170,20 +196,17 @@ fn run_config_ascii_runs_the_hardware_path_on_mock_boards_over_ptys() {
         axes.iter().all(|a| a["axis_state"] == "ClosedLoopControl"),
         "{axes:?}"
     );
-    let boards = m["wheel_link"].as_array().expect("wheel_link");
-    assert_eq!(boards.len(), 2, "{boards:?}");
-    for (b, nodes) in boards.iter().zip([[0, 1], [2, 3]]) {
+    let links = m["wheel_link"].as_array().expect("wheel_link");
+    assert_eq!(links.len(), boards.len(), "{links:?}");
+    for (b, nodes) in links.iter().zip(boards) {
         assert_eq!(b["nodes"], serde_json::json!(nodes), "{b}");
         assert!(b["counts"]["replies"].as_u64() > Some(0), "{b}");
         assert!(b["counts"]["rounds"].as_u64() > Some(0), "{b}");
-        assert_eq!(b["counts"]["garbled"], 0, "{b}");
-        assert_eq!(b["counts"]["timeouts"], 0, "{b}");
+        for counter in ["garbled", "timeouts", "device_errors", "io_errors"] {
+            assert_eq!(b["counts"][counter], 0, "{counter}: {b}");
+        }
     }
-    assert!(
-        stderr.contains(&format!("ODrive ASCII {port_a}, {port_b}")),
-        "{stderr}"
-    );
-    // The shutdown idled every axis over the link and switched both amplifiers off.
+    assert!(stderr.contains("ODrive ASCII /dev/pts/"), "{stderr}");
     assert_eq!(
         m["shutdown"]["idle_confirmed"],
         serde_json::json!([0, 1, 2, 3]),
@@ -194,6 +217,25 @@ fn run_config_ascii_runs_the_hardware_path_on_mock_boards_over_ptys() {
         serde_json::json!([0, 1]),
         "{stderr}"
     );
+}
+
+#[test]
+fn run_config_ascii_runs_the_hardware_path_on_mock_boards_over_ptys() {
+    // Two ODrive v3.6 boards (0.5), two axes each.
+    let boards: &[&[u8]] = &[&[0, 1], &[2, 3]];
+    let (m, stderr) = run_config_on_mocks("run_config_ascii", "0.5", boards);
+    assert_ran_over_ascii(&m, &stderr, boards);
+}
+
+#[test]
+fn run_config_ascii_on_firmware_0_6_reads_the_state_active_errors_disarm_reason_and_procedure_result()
+ {
+    // Four single-axis 0.6 boards: the state poll reads axis0.current_state, active_errors,
+    // disarm_reason and procedure_result of each (docs/odrive.md §5). A path the board lacked
+    // would be an `invalid property` line (a device error) and no heartbeat: no bring-up.
+    let boards: &[&[u8]] = &[&[0], &[1], &[2], &[3]];
+    let (m, stderr) = run_config_on_mocks("run_config_ascii_06", "0.6", boards);
+    assert_ran_over_ascii(&m, &stderr, boards);
 }
 
 #[test]
