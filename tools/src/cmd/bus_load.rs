@@ -8,7 +8,7 @@
 //! - standard (11-bit) id, `n` data bytes: `(34 + 8n - 1) / 4 + 34 + 8n + 13` = **55 + 10 n** bits;
 //! - extended (29-bit) id: `(54 + 8n - 1) / 4 + 54 + 8n + 13` = **80 + 10 n** bits.
 //!
-//! Both come from `drivebus_runtime::forklift::bus_budget` (the same arithmetic as the run's
+//! Both come from `drivebus_runtime::forklift::link_budget` (the same arithmetic as the run's
 //! budget check). A remote frame has no data field on the wire, so it is counted with `n = 0`
 //! (canbusload counts its DLC; ours is the bits actually sent). Error frames are reports of the
 //! local controller, not traffic, so they are counted apart and add no load.
@@ -26,7 +26,7 @@ use std::time::Duration;
 use clap::Args;
 use drivebus_drivers::can::{BusEvent, CanBus};
 use drivebus_protocol::CanFrame;
-use drivebus_runtime::forklift::bus_budget::{
+use drivebus_runtime::forklift::link_budget::{
     worst_case_extended_frame_bits, worst_case_frame_bits,
 };
 use embedded_can::Frame as _;

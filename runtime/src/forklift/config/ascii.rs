@@ -5,7 +5,7 @@
 //! machine's names for the axes, and the table's dialect, setpoint kind, `heartbeat_rate_ms` and
 //! `encoder_rate_ms` apply: over ASCII they are the periods the link polls the axis state and
 //! `f` at), its `interface` and `bitrate` are not used, and the ASCII link budget
-//! ([`crate::forklift::ascii_budget`]) replaces the CAN bus budget.
+//! ([`crate::forklift::link_budget::ascii`]) replaces the CAN bus budget.
 
 use std::path::PathBuf;
 

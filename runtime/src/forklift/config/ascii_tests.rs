@@ -28,11 +28,11 @@ fn the_ascii_example_loads_with_its_budget() {
     let loads = c.ascii_loads().unwrap();
     assert_eq!(loads.len(), 2);
     // The figures the example's comment gives.
-    assert_eq!(loads[0].bytes_per_s(), 26_180.0);
-    assert!((loads[0].bytes_per_cycle() - 130.9).abs() < 1e-9);
+    assert_eq!(loads[0].units_per_s(), 26_180.0);
+    assert!((loads[0].units_per_cycle() - 130.9).abs() < 1e-9);
     assert_eq!(loads[0].queries_per_s(), 440.0);
     assert!((loads[0].load_pct() - 46.15).abs() < 0.01, "{}", loads[0]);
-    assert!((loads[0].max_wheel_loop_hz() - 313.4).abs() < 0.1);
+    assert!((loads[0].max_wheel_loop_hz().unwrap() - 313.4).abs() < 0.1);
 }
 
 #[test]
@@ -70,7 +70,7 @@ fn a_loop_rate_the_uart_cannot_carry_is_refused_with_the_arithmetic() {
         .replacen("setpoint = \"torque\"", "setpoint = \"velocity\"", 1);
     let c = load(&slow).unwrap();
     let load = &c.ascii_loads().unwrap()[0];
-    assert_eq!(load.bytes_per_s(), 7_580.0);
+    assert_eq!(load.units_per_s(), 7_580.0);
     assert!((load.load_pct() - 65.80).abs() < 0.01, "{load}");
 }
 

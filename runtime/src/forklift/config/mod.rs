@@ -1,7 +1,7 @@
 //! The machine's TOML config: buses, nodes, stations, lift I/O, geometry, gains, limits, rates,
 //! the operator link and safety. Every table refuses unknown keys (`deny_unknown_fields`), and a
 //! loaded config has passed the range and uniqueness checks, the promised detection bounds
-//! ([`DetectionBounds`]) and the [bus budget](super::bus_budget). Every refusal names the file,
+//! ([`DetectionBounds`]) and the [link budget](super::link_budget). Every refusal names the file,
 //! the line and the full key path (`rates.status_poll_hz`), the value and the bound.
 //!
 //! The commented example for a real machine is `tools/examples/forklift.toml`.
@@ -33,8 +33,7 @@ pub use sections::{
     WheelGains, WheelPosition,
 };
 
-use super::ascii_budget::{self, AsciiBudgetError, PortLoad};
-use super::bus_budget::{self, BusBudgetError, BusLoad};
+use super::link_budget::{self, LinkBudgetError, LinkLoad};
 use crate::control::lift_loop::LiftLoopParams;
 use crate::control::wheel_loop::WheelLoopParams;
 use crate::operator::{GateSettings, KeyError, LinkKey};
@@ -111,7 +110,7 @@ pub enum ConfigError {
         /// The bus's index in `can`.
         bus: usize,
         /// The arithmetic.
-        source: BusBudgetError,
+        source: LinkBudgetError,
     },
     /// The `[ascii]` table does not fit the wheel bus's nodes.
     #[error("{path}:{line}: {source}", path = path.display())]
@@ -133,7 +132,7 @@ pub enum ConfigError {
         /// The port's index in `ascii.port`.
         port: usize,
         /// The arithmetic.
-        source: AsciiBudgetError,
+        source: LinkBudgetError,
     },
 }
 
@@ -284,22 +283,27 @@ impl ForkliftConfig {
                 .map_err(|source| ConfigError::AsciiBudget {
                     path: origin.to_path_buf(),
                     line: places
-                        .find(&format!("ascii.port[{}]", source.load.port))
+                        .find(&format!("ascii.port[{}]", source.load.index))
                         .line,
-                    port: source.load.port,
+                    port: source.load.index,
                     source,
                 })?;
         }
         // Over ASCII the first bus carries no CAN traffic: its budget is the ports'.
         let skip = usize::from(config.ascii.is_some());
         for (bus, b) in config.can.iter().enumerate().skip(skip) {
-            bus_budget::check_bus(b, config.rates.wheel_loop_hz, config.bus_load_limit_pct)
-                .map_err(|source| ConfigError::BusBudget {
-                    path: origin.to_path_buf(),
-                    line: places.find(&format!("can[{bus}]")).line,
-                    bus,
-                    source,
-                })?;
+            link_budget::check_bus(
+                bus,
+                b,
+                config.rates.wheel_loop_hz,
+                config.bus_load_limit_pct,
+            )
+            .map_err(|source| ConfigError::BusBudget {
+                path: origin.to_path_buf(),
+                line: places.find(&format!("can[{bus}]")).line,
+                bus,
+                source,
+            })?;
         }
         Ok(config)
     }
@@ -313,19 +317,20 @@ impl ForkliftConfig {
 
     /// The worst-case load of every CAN bus, refused above [`Self::bus_load_limit_pct`]
     /// (over ASCII, every bus but the first: the wheels' ports are [`Self::ascii_loads`]).
-    pub fn bus_loads(&self) -> Result<Vec<BusLoad>, BusBudgetError> {
+    pub fn bus_loads(&self) -> Result<Vec<LinkLoad>, LinkBudgetError> {
         self.can
             .iter()
+            .enumerate()
             .skip(usize::from(self.ascii.is_some()))
-            .map(|bus| {
-                bus_budget::check_bus(bus, self.rates.wheel_loop_hz, self.bus_load_limit_pct)
+            .map(|(i, bus)| {
+                link_budget::check_bus(i, bus, self.rates.wheel_loop_hz, self.bus_load_limit_pct)
             })
             .collect()
     }
 
     /// The worst-case load of every ODrive ASCII port (none without `[ascii]`), refused above
     /// `ascii.link_load_limit_pct`.
-    pub fn ascii_loads(&self) -> Result<Vec<PortLoad>, AsciiBudgetError> {
+    pub fn ascii_loads(&self) -> Result<Vec<LinkLoad>, LinkBudgetError> {
         let (Some(ascii), Some(wheels)) = (&self.ascii, self.can.first()) else {
             return Ok(Vec::new());
         };
@@ -334,7 +339,7 @@ impl ForkliftConfig {
             .iter()
             .enumerate()
             .map(|(i, port)| {
-                ascii_budget::check_port(
+                link_budget::check_port(
                     i,
                     port,
                     wheels,

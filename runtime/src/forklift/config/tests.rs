@@ -33,7 +33,7 @@ fn example_config_loads() {
     assert_eq!(c.limits.max_speed_m_s, 0.69);
     assert_eq!(c.bus_load_limit_pct, 70.0);
     let loads = c.bus_loads().unwrap();
-    assert_eq!(loads[0].bits_per_s(), 545_400.0);
+    assert_eq!(loads[0].units_per_s(), 545_400.0);
     let s = c.safety_settings();
     assert_eq!(s.heartbeat_period_s, 0.1);
     assert_eq!(s.deadman_timeout_s, 0.25);
@@ -359,7 +359,7 @@ key_file = "k"
     assert_eq!(c.gains, Gains::default());
     // 4 x 500 x 135 + 4 x 100 x 135 (default encoder_rate_ms = 10) + 4 x 10 x 135
     assert_eq!(
-        c.bus_loads().unwrap()[0].bits_per_s(),
+        c.bus_loads().unwrap()[0].units_per_s(),
         270_000.0 + 54_000.0 + 5_400.0
     );
 }

@@ -17,7 +17,7 @@ use drivebus_drivers::odrive::Clock;
 use drivebus_protocol::CanFrame;
 use embedded_can::Frame as _;
 
-use crate::forklift::bus_budget::{worst_case_extended_frame_bits, worst_case_frame_bits};
+use crate::forklift::link_budget::{worst_case_extended_frame_bits, worst_case_frame_bits};
 
 /// How long the monitor thread sleeps when its socket is empty.
 const IDLE_POLL: Duration = Duration::from_millis(1);
@@ -38,7 +38,7 @@ impl BusCounts {
     }
 
     /// Worst-case bits on the wire of those frames (55 + 10 n for a standard frame of n data
-    /// bytes, 80 + 10 n extended: bus_budget, as can-utils' canbusload counts).
+    /// bytes, 80 + 10 n extended: link_budget, as can-utils' canbusload counts).
     pub fn bits(&self) -> u64 {
         self.bits.load(Ordering::Relaxed)
     }
