@@ -1,10 +1,11 @@
 //! End to end: `drivebus run --sim-config tools/examples/forklift-ascii.toml`, the wheels over
 //! ODrive ASCII on the mocks' pseudo-terminals; `drivebus run --config` with `[ascii]` on the
-//! hardware path, its ports pseudo-terminals served by `drivebus sim odrive --serial`.
+//! hardware path, its ports pseudo-terminals served by `drivebus sim odrive --serial`;
+//! `drivebus run --sim-time` with `[ascii]` on in-memory lines, deterministic.
 
 mod cli_support;
 
-use cli_support::{assert_one_error_line, run, scratch};
+use cli_support::{run, scratch};
 
 const EXAMPLE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/forklift-ascii.toml");
 
@@ -239,15 +240,44 @@ fn run_config_ascii_on_firmware_0_6_reads_the_state_active_errors_disarm_reason_
 }
 
 #[test]
-fn run_sim_time_refuses_ascii_wheels_naming_the_way_that_runs() {
-    let out = run(&[
-        "run",
-        "--sim-config",
-        EXAMPLE,
-        "--sim-time",
-        "--duration",
-        "1",
-    ]);
-    assert_one_error_line(&out, &["[ascii]", "--sim-time"]);
-    assert_ne!(out.status.code(), Some(0));
+fn run_sim_time_ascii_runs_the_wheels_over_in_memory_lines_the_same_way_twice() {
+    let go = || {
+        let out = run(&[
+            "run",
+            "--sim-config",
+            EXAMPLE,
+            "--sim-time",
+            "--duration",
+            "3",
+            "--mission",
+            "drive",
+            "--json",
+        ]);
+        let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+        assert!(out.status.success(), "{stderr}");
+        assert!(
+            stderr.contains("over ODrive ASCII on 2 in-memory lines"),
+            "{stderr}"
+        );
+        let m: serde_json::Value = serde_json::from_slice(&out.stdout).expect("the JSON report");
+        m
+    };
+    let (a, b) = (go(), go());
+    assert_eq!(a["bringup"]["ok"], true);
+    let boards = a["wheel_link"].as_array().expect("wheel_link");
+    assert_eq!(boards.len(), 2, "{boards:?}");
+    for board in boards {
+        assert!(board["counts"]["rounds"].as_u64() > Some(400), "{board}");
+        assert_eq!(board["counts"]["timeouts"], 0, "{board}");
+        assert_eq!(board["counts"]["garbled"], 0, "{board}");
+    }
+    assert!(
+        a["odometry"]["path_m"].as_f64() > Some(0.1),
+        "{}",
+        a["odometry"]
+    );
+    // Simulated time: the same run twice.
+    for key in ["wheel_link", "odometry", "counts", "events"] {
+        assert_eq!(a[key], b[key], "{key}");
+    }
 }

@@ -5,8 +5,10 @@
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, TrySendError};
-use std::time::{Duration, Instant, SystemTime};
+use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, TryRecvError, TrySendError};
+use std::time::{Duration, SystemTime};
+
+use tokio::time::Instant;
 
 use drivebus_protocol::odrive::ascii::PropertyValue;
 use drivebus_protocol::odrive::can::{
@@ -23,10 +25,20 @@ use crate::serial::{LineFraming, open_port};
 /// The longest the thread sleeps before it looks at its stop flag again.
 const IDLE_WAIT: Duration = Duration::from_millis(50);
 
+/// How a link waits for the cycle's next command.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum CommandWait {
+    /// Block its own thread on the command queue until a command or the next poll is due (a
+    /// link thread: nothing else runs on its runtime).
+    Block,
+    /// Look at the queue every tick, sleeping on the runtime's clock in between (a task on a
+    /// shared runtime, such as a paused one on simulated time).
+    Tick(Duration),
+}
+
 /// What one link thread needs.
 pub(super) struct BoardLink {
     pub(super) path: PathBuf,
-    pub(super) framing: LineFraming,
     pub(super) nodes: Vec<NodeId>,
     pub(super) settings: AsciiLinkSettings,
     pub(super) commands: Receiver<LinkCommand>,
@@ -34,11 +46,16 @@ pub(super) struct BoardLink {
     pub(super) health: Arc<super::AsciiLinkHealth>,
     pub(super) index: usize,
     pub(super) stop: Arc<AtomicBool>,
+    pub(super) wait: CommandWait,
 }
 
 /// Run the link until `stop` is set or the bus is dropped; `ready` gets the result of opening
 /// the port.
-pub(super) fn run(link: BoardLink, ready: std::sync::mpsc::Sender<Result<(), String>>) {
+pub(super) fn run(
+    link: BoardLink,
+    framing: LineFraming,
+    ready: std::sync::mpsc::Sender<Result<(), String>>,
+) {
     let runtime = match tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()
@@ -50,7 +67,7 @@ pub(super) fn run(link: BoardLink, ready: std::sync::mpsc::Sender<Result<(), Str
         }
     };
     runtime.block_on(async move {
-        let opened = match open_port(&link.path, &link.framing) {
+        let opened = match open_port(&link.path, &framing) {
             Ok(o) => o,
             Err(e) => {
                 let _ = ready.send(Err(e.to_string()));
@@ -58,10 +75,19 @@ pub(super) fn run(link: BoardLink, ready: std::sync::mpsc::Sender<Result<(), Str
             }
         };
         let _ = ready.send(Ok(()));
-        let mut od = AsciiOdrive::new(opened.stream, link.settings.dialect);
-        od.set_reply_timeout(link.settings.reply_timeout);
-        Board::new(&link).serve(&link, &mut od).await;
+        serve(link, opened.stream).await;
     });
+}
+
+/// Run the link on `stream` (the board's port, or an in-memory line to a mock) until `stop` is
+/// set or the bus is dropped.
+pub(super) async fn serve<S>(mut link: BoardLink, stream: S)
+where
+    S: tokio::io::AsyncRead + tokio::io::AsyncWrite + Unpin,
+{
+    let mut od = AsciiOdrive::new(stream, link.settings.dialect);
+    od.set_reply_timeout(link.settings.reply_timeout);
+    Board::new(&link).serve(&mut link, &mut od).await;
 }
 
 /// The state of one board's loop.
@@ -93,7 +119,9 @@ impl Board {
             .unwrap_or_else(|| NONE.get_or_init(BoardHealth::default))
     }
 
-    async fn serve<S>(&mut self, link: &BoardLink, od: &mut AsciiOdrive<S>)
+    /// `link` is taken mutably only so that the future is `Send` (its command queue's receiver
+    /// is not `Sync`): nothing in it changes.
+    async fn serve<S>(&mut self, link: &mut BoardLink, od: &mut AsciiOdrive<S>)
     where
         S: tokio::io::AsyncRead + tokio::io::AsyncWrite + Unpin,
     {
@@ -106,15 +134,20 @@ impl Board {
                 due = due.min(self.next_feedback);
             }
             due = due.min(self.next_state);
-            // Nothing else runs on this thread's runtime: waiting here blocks no task, and the
-            // port's input waits in the kernel until the next read.
-            match link
-                .commands
-                .recv_timeout(due.saturating_duration_since(now))
-            {
-                Ok(c) => self.queue(c, link),
-                Err(RecvTimeoutError::Timeout) => {}
-                Err(RecvTimeoutError::Disconnected) => return,
+            let wait = due.saturating_duration_since(now);
+            match link.wait {
+                // Nothing else runs on this thread's runtime: waiting here blocks no task, and
+                // the port's input waits in the kernel until the next read.
+                CommandWait::Block => match link.commands.recv_timeout(wait) {
+                    Ok(c) => self.queue(c, link),
+                    Err(RecvTimeoutError::Timeout) => {}
+                    Err(RecvTimeoutError::Disconnected) => return,
+                },
+                CommandWait::Tick(tick) => match link.commands.try_recv() {
+                    Ok(c) => self.queue(c, link),
+                    Err(TryRecvError::Empty) => tokio::time::sleep(wait.min(tick)).await,
+                    Err(TryRecvError::Disconnected) => return,
+                },
             }
             while let Ok(c) = link.commands.try_recv() {
                 self.queue(c, link);

@@ -138,13 +138,26 @@ impl LinkCommand {
     }
 }
 
+/// What runs a board's link.
+#[derive(Debug)]
+enum Worker {
+    /// Its own thread (a serial port).
+    Thread(JoinHandle<()>),
+    /// A task on a runtime the caller owns (an in-memory line on simulated time).
+    Task(tokio::task::JoinHandle<()>),
+}
+
 /// One board's side of the bus.
 #[derive(Debug)]
 struct BoardEnd {
     commands: SyncSender<LinkCommand>,
     frames: Receiver<Received>,
-    thread: Option<JoinHandle<()>>,
+    worker: Option<Worker>,
 }
+
+/// How often a link task looks at its command queue ([`AsciiWheelBus::spawn_tasks`]): the
+/// paused clock's timer tick.
+pub const TASK_TICK: Duration = Duration::from_millis(1);
 
 /// The wheels' boards over ASCII, as one CAN Simple bus (see the module docs).
 #[derive(Debug)]
@@ -157,6 +170,7 @@ pub struct AsciiWheelBus {
     next_board: usize,
     health: Arc<AsciiLinkHealth>,
     stop: Arc<AtomicBool>,
+    settings: AsciiLinkSettings,
 }
 
 impl AsciiWheelBus {
@@ -167,70 +181,26 @@ impl AsciiWheelBus {
         ports: &[AsciiPortSpec],
         settings: AsciiLinkSettings,
     ) -> Result<Self, AsciiLinkError> {
-        let axes = lines::build_options(settings.dialect).axis_count;
-        let mut route = [None; 64];
-        for (b, p) in ports.iter().enumerate() {
-            let nodes_err = |problem: String| AsciiLinkError::Nodes {
-                path: p.path.clone(),
-                problem,
-            };
-            if p.nodes.len() > usize::from(axes) {
-                return Err(nodes_err(format!(
-                    "{} nodes, the board has {axes} axes",
-                    p.nodes.len()
-                )));
-            }
-            for (axis, node) in p.nodes.iter().enumerate() {
-                let slot = route
-                    .get_mut(usize::from(node.get()))
-                    .ok_or_else(|| nodes_err(format!("node {node} out of range")))?;
-                if slot.is_some() {
-                    return Err(nodes_err(format!("node {node} is on two ports")));
-                }
-                *slot = Some((
-                    u8::try_from(b).unwrap_or(u8::MAX),
-                    u8::try_from(axis).unwrap_or(u8::MAX),
-                ));
-            }
-        }
-        let health = Arc::new(AsciiLinkHealth::new(ports.iter().map(|p| p.nodes.clone())));
-        let stop = Arc::new(AtomicBool::new(false));
-        let mut bus = Self {
-            name: Arc::from(name),
-            codec: Codec::new(settings.dialect),
-            boards: Vec::with_capacity(ports.len()),
-            route,
-            next_board: 0,
-            health: Arc::clone(&health),
-            stop: Arc::clone(&stop),
-        };
+        let nodes: Vec<(&std::path::Path, &[NodeId])> = ports
+            .iter()
+            .map(|p| (p.path.as_path(), p.nodes.as_slice()))
+            .collect();
+        let mut bus = Self::empty(name, &nodes, settings)?;
         for (index, p) in ports.iter().enumerate() {
-            let (cmd_tx, cmd_rx) = sync_channel(COMMAND_QUEUE);
-            let (frame_tx, frame_rx) = sync_channel(FRAME_QUEUE);
             let (ready_tx, ready_rx) = std::sync::mpsc::channel();
-            let board = link::BoardLink {
-                path: p.path.clone(),
-                framing: p.framing,
-                nodes: p.nodes.clone(),
-                settings,
-                commands: cmd_rx,
-                frames: frame_tx,
-                health: Arc::clone(&health),
-                index,
-                stop: Arc::clone(&stop),
-            };
+            let (end, board) = bus.board_end(index, p, link::CommandWait::Block);
+            let framing = p.framing;
             let thread = std::thread::Builder::new()
                 .name(format!("odrive-ascii-{index}"))
-                .spawn(move || link::run(board, ready_tx))
+                .spawn(move || link::run(board, framing, ready_tx))
                 .map_err(|source| AsciiLinkError::Thread {
                     path: p.path.clone(),
                     source,
                 })?;
             // Dropping `bus` on an error below stops and joins the threads started so far.
             bus.boards.push(BoardEnd {
-                commands: cmd_tx,
-                frames: frame_rx,
-                thread: Some(thread),
+                worker: Some(Worker::Thread(thread)),
+                ..end
             });
             let reason = match ready_rx.recv_timeout(OPEN_WAIT) {
                 Ok(Ok(())) => continue,
@@ -248,6 +218,112 @@ impl AsciiWheelBus {
         Ok(bus)
     }
 
+    /// The same links as [`Self::open`], each a task on `runtime` talking over its given
+    /// stream (an in-memory line to a mock board: `tokio::io::duplex`) instead of a port of its
+    /// own; `ports` name the lines and their nodes (their `framing` is unused). The tasks look
+    /// at their command queues every [`TASK_TICK`] on the runtime's clock, so on a runtime
+    /// with paused time (simulated time) the links run where the runtime lets time pass,
+    /// deterministically.
+    pub fn spawn_tasks<S>(
+        name: &str,
+        runtime: &tokio::runtime::Handle,
+        ports: Vec<(AsciiPortSpec, S)>,
+        settings: AsciiLinkSettings,
+    ) -> Result<Self, AsciiLinkError>
+    where
+        S: tokio::io::AsyncRead + tokio::io::AsyncWrite + Unpin + Send + 'static,
+    {
+        let nodes: Vec<(&std::path::Path, &[NodeId])> = ports
+            .iter()
+            .map(|(p, _)| (p.path.as_path(), p.nodes.as_slice()))
+            .collect();
+        let mut bus = Self::empty(name, &nodes, settings)?;
+        for (index, (p, stream)) in ports.into_iter().enumerate() {
+            let (end, board) = bus.board_end(index, &p, link::CommandWait::Tick(TASK_TICK));
+            let task = runtime.spawn(link::serve(board, stream));
+            bus.boards.push(BoardEnd {
+                worker: Some(Worker::Task(task)),
+                ..end
+            });
+        }
+        Ok(bus)
+    }
+
+    /// The bus without its boards' links, once every node has one board and axis.
+    fn empty(
+        name: &str,
+        ports: &[(&std::path::Path, &[NodeId])],
+        settings: AsciiLinkSettings,
+    ) -> Result<Self, AsciiLinkError> {
+        let axes = lines::build_options(settings.dialect).axis_count;
+        let mut route = [None; 64];
+        for (b, (path, nodes)) in ports.iter().enumerate() {
+            let nodes_err = |problem: String| AsciiLinkError::Nodes {
+                path: path.to_path_buf(),
+                problem,
+            };
+            if nodes.len() > usize::from(axes) {
+                return Err(nodes_err(format!(
+                    "{} nodes, the board has {axes} axes",
+                    nodes.len()
+                )));
+            }
+            for (axis, node) in nodes.iter().enumerate() {
+                let slot = route
+                    .get_mut(usize::from(node.get()))
+                    .ok_or_else(|| nodes_err(format!("node {node} out of range")))?;
+                if slot.is_some() {
+                    return Err(nodes_err(format!("node {node} is on two ports")));
+                }
+                *slot = Some((
+                    u8::try_from(b).unwrap_or(u8::MAX),
+                    u8::try_from(axis).unwrap_or(u8::MAX),
+                ));
+            }
+        }
+        let health = Arc::new(AsciiLinkHealth::new(
+            ports.iter().map(|(_, nodes)| nodes.to_vec()),
+        ));
+        Ok(Self {
+            name: Arc::from(name),
+            codec: Codec::new(settings.dialect),
+            boards: Vec::with_capacity(ports.len()),
+            route,
+            next_board: 0,
+            health,
+            stop: Arc::new(AtomicBool::new(false)),
+            settings,
+        })
+    }
+
+    /// Board `index`'s end of the queues (no worker yet) and what its link needs.
+    fn board_end(
+        &self,
+        index: usize,
+        port: &AsciiPortSpec,
+        wait: link::CommandWait,
+    ) -> (BoardEnd, link::BoardLink) {
+        let (cmd_tx, cmd_rx) = sync_channel(COMMAND_QUEUE);
+        let (frame_tx, frame_rx) = sync_channel(FRAME_QUEUE);
+        let board = link::BoardLink {
+            path: port.path.clone(),
+            nodes: port.nodes.clone(),
+            settings: self.settings,
+            commands: cmd_rx,
+            frames: frame_tx,
+            health: Arc::clone(&self.health),
+            index,
+            stop: Arc::clone(&self.stop),
+            wait,
+        };
+        let end = BoardEnd {
+            commands: cmd_tx,
+            frames: frame_rx,
+            worker: None,
+        };
+        (end, board)
+    }
+
     /// The boards' link counters (shared with the link threads; read them lock-free).
     pub fn health(&self) -> Arc<AsciiLinkHealth> {
         Arc::clone(&self.health)
@@ -258,10 +334,15 @@ impl Drop for AsciiWheelBus {
     fn drop(&mut self) {
         self.stop.store(true, Ordering::Release);
         for b in &mut self.boards {
-            // The thread looks at the stop flag at least every 50 ms and after every exchange
-            // (each bounded by the reply timeout).
-            if let Some(t) = b.thread.take() {
-                let _ = t.join();
+            match b.worker.take() {
+                // The thread looks at the stop flag at least every 50 ms and after every
+                // exchange (each bounded by the reply timeout).
+                Some(Worker::Thread(t)) => {
+                    let _ = t.join();
+                }
+                // A task ends at its next look; its runtime may be gone already.
+                Some(Worker::Task(t)) => t.abort(),
+                None => {}
             }
         }
     }

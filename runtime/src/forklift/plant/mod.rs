@@ -17,6 +17,7 @@
 //! and each carrier's identified model, the loads, the effects), the same the twin realises;
 //! the wheels share a chassis and the carriers a pallet ([`Couplings`]).
 
+mod ascii_line;
 pub mod builtin;
 pub mod coupling;
 pub mod real_time;

@@ -11,7 +11,7 @@ use drivebus_drivers::mrj4::io::iio_dac::IioDac;
 use drivebus_drivers::mrj4::io::simulated::{SimAnalogOut, SimEncoderIn};
 use drivebus_drivers::mrj4::io::{AnalogOut, EncoderIn};
 use drivebus_drivers::mrj4::settings::Mrj4Settings;
-use drivebus_drivers::odrive::ascii_link::{AsciiLinkError, AsciiLinkHealth};
+use drivebus_drivers::odrive::ascii_link::{AsciiLinkError, AsciiLinkHealth, AsciiWheelBus};
 use drivebus_drivers::odrive::{Clock, OdriveBus, WheelBus};
 use drivebus_protocol::odrive::can::Dialect;
 
@@ -80,14 +80,25 @@ impl<S: CanBus + Send> Devices<WheelBus<S>, SimAnalogOut, SimEncoderIn> {
         config: &ForkliftConfig,
         ascii_ports: &[std::path::PathBuf],
     ) -> Result<Self, AsciiLinkError> {
-        let (bus, monitor) = match open_wheel_link(config, Some(ascii_ports))? {
+        let link = open_wheel_link(config, Some(ascii_ports))?;
+        Ok(Self::with_wheels(devices, config, link))
+    }
+
+    /// A plant's devices with the wheels on `link` (the ODrive ASCII link to the plant's boards)
+    /// when given, else on the plant's CAN sockets (and a bus monitor on the second).
+    pub fn with_wheels(
+        devices: PlantDevices<S>,
+        config: &ForkliftConfig,
+        link: Option<AsciiWheelBus>,
+    ) -> Self {
+        let (bus, monitor) = match link {
             Some(link) => (WheelBus::Ascii(link), None),
             None => (
                 WheelBus::Can(devices.can),
                 Some(WheelBus::Can(devices.monitor)),
             ),
         };
-        Ok(Self {
+        Self {
             wheel_link: bus.ascii_health(),
             odrive: OdriveBus::new(bus, dialect_of(config), Arc::clone(&devices.clock)),
             clock: devices.clock,
@@ -97,7 +108,7 @@ impl<S: CanBus + Send> Devices<WheelBus<S>, SimAnalogOut, SimEncoderIn> {
             line: devices.line,
             medium: devices.medium,
             mrj4: config.mrj4.clone(),
-        })
+        }
     }
 }
 

@@ -61,7 +61,7 @@ pub use report::{
     DriverFigures, REPORT_SCHEMA, RunLabels, RunReport, ShutdownFigures, WheelLinkFigures,
 };
 pub use sigint::install_sigint;
-pub use simulated_time::{NotWithin, SimRunner, SimTime};
+pub use simulated_time::{NotWithin, SimRunner, SimTime, SimWheelsRunner};
 pub use status::{CycleStatus, QuietSink, RunSink, RunStatus, StatusSide};
 
 use self::report::{
@@ -126,6 +126,9 @@ pub enum RunError {
     /// A thread of the run panicked.
     #[error("the {0} thread panicked")]
     Panicked(&'static str),
+    /// The wheels' ODrive ASCII link could not be started.
+    #[error("{0}")]
+    WheelLink(#[from] drivebus_drivers::odrive::ascii_link::AsciiLinkError),
 }
 
 /// How a run runs.

@@ -19,9 +19,11 @@ use std::sync::Arc;
 use std::sync::mpsc::TryRecvError;
 use std::time::Duration;
 
-use drivebus_drivers::can::VirtualBus;
+use drivebus_drivers::can::{CanBus, VirtualBus, VirtualSocket};
 use drivebus_drivers::mrj4::io::simulated::{SimAnalogOut, SimEncoderIn};
 use drivebus_drivers::mrj4::io::{AnalogOut, EncoderIn};
+use drivebus_drivers::odrive::WheelBus;
+use drivebus_drivers::odrive::ascii_link::AsciiWheelBus;
 use tokio::runtime::Runtime;
 use tokio::task::JoinHandle;
 
@@ -30,8 +32,12 @@ use super::operator::{InProcessLink, OPERATOR_PERIOD_S, OperatorScript};
 use super::report::{MonitorFigures, RtFigures};
 use super::{Composition, Devices, Ending, RunClock, RunError, RunOptions, RunReport, Runner};
 use crate::forklift::bringup::{BringupClock, StationBringup, StationError};
+use crate::forklift::config::AsciiLinkKind;
 use crate::forklift::config::ForkliftConfig;
+use crate::forklift::hardware::ascii::{link_settings, port_specs};
+use crate::forklift::link_budget::Medium;
 use crate::forklift::machine::CycleSnapshot;
+use crate::forklift::plant::simulated_time::ascii::SimAsciiBoards;
 use crate::forklift::plant::{CanMedium, SimFaults, SimTimePlant};
 use crate::forklift::slow_side::{
     BRINGUP_SLACK, SlowSideEnd, SlowSideSetup, StopSignal, driver::report_channel, slow_side,
@@ -47,9 +53,19 @@ const PUMP: Duration = Duration::from_millis(1);
 const SLOW_SIDE_END_WAIT: Duration = Duration::from_secs(10);
 
 /// The simulated machine of the built-in plant on the in-process virtual bus, run on
-/// simulated time: what `drivebus run --sim-time` and most test rigs use.
+/// simulated time: what most test rigs use.
 pub type SimRunner<M = VirtualBus> =
     Runner<SimTime<M>, <M as CanMedium>::Socket, SimAnalogOut, SimEncoderIn>;
+
+/// The simulated machine on simulated time with its wheels as the config has them
+/// ([`WheelBus`]: on the virtual CAN bus, or with `[ascii]` over the ODrive ASCII protocol on
+/// in-memory lines): what `drivebus run --sim-time` runs.
+pub type SimWheelsRunner = Runner<
+    SimTime<VirtualBus, WheelBus<VirtualSocket>>,
+    WheelBus<VirtualSocket>,
+    SimAnalogOut,
+    SimEncoderIn,
+>;
 
 /// Where the cycles are: the grid from the end of bring-up.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -69,22 +85,24 @@ impl Stepping {
     }
 }
 
-/// The simulated clock's side of a run: the plant, the slow side's paused runtime, the
-/// monitor, the in-process operator link.
-pub struct SimTime<M: CanMedium> {
+/// The simulated clock's side of a run: the plant, the slow side's paused runtime (which also
+/// runs the wheels' ODrive ASCII lines, if any), the monitor, the in-process operator link.
+/// `B` is the machine's wheel bus (the plant's sockets, or a [`WheelBus`] over them).
+pub struct SimTime<M: CanMedium, B: CanBus = <M as CanMedium>::Socket> {
     plant: SimTimePlant<M>,
     rt: Runtime,
     origin: tokio::time::Instant,
     stop: Arc<StopSignal>,
     slow_side: Option<JoinHandle<SlowSideEnd>>,
-    monitor: Option<BusMonitor<M::Socket>>,
+    monitor: Option<BusMonitor<B>>,
+    ascii: Option<SimAsciiBoards<M::Socket>>,
     monitor_at_start: (u64, u64),
     link: InProcessLink,
     script: Option<OperatorScript>,
     stepping: Stepping,
 }
 
-impl<M: CanMedium> std::fmt::Debug for SimTime<M> {
+impl<M: CanMedium, B: CanBus> std::fmt::Debug for SimTime<M, B> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("SimTime")
             .field("now", &self.plant.now())
@@ -93,7 +111,7 @@ impl<M: CanMedium> std::fmt::Debug for SimTime<M> {
     }
 }
 
-impl<M: CanMedium> SimTime<M> {
+impl<M: CanMedium, B: CanBus> SimTime<M, B> {
     /// The plant.
     pub fn plant(&self) -> &SimTimePlant<M> {
         &self.plant
@@ -105,23 +123,41 @@ impl<M: CanMedium> SimTime<M> {
     }
 
     /// The bus monitor (its counts and record so far), when the devices gave it a socket.
-    pub fn monitor(&self) -> Option<&BusMonitor<M::Socket>> {
+    pub fn monitor(&self) -> Option<&BusMonitor<B>> {
         self.monitor.as_ref()
     }
 
-    /// Move the world to simulated time `t`: the plant, the slow side, the monitor.
+    /// The wheels' ODrive ASCII lines, when the wheels are over `[ascii]` (for fault injection).
+    pub fn ascii(&self) -> Option<&SimAsciiBoards<M::Socket>> {
+        self.ascii.as_ref()
+    }
+
+    /// Move the world to simulated time `t`: the plant, the slow side (and the wheels' ASCII
+    /// lines), the monitor.
     fn advance_to(&mut self, t: Duration) {
         self.plant.step_to(t);
         let deadline = self.origin + self.plant.now();
-        self.rt
-            .block_on(async move { tokio::time::sleep_until(deadline).await });
+        self.run_tasks(async move { tokio::time::sleep_until(deadline).await });
+    }
+
+    /// Let the paused runtime run `f` to its end, the plant's boards lent to their ASCII lines
+    /// meanwhile; then the monitor drains.
+    fn run_tasks<T>(&mut self, f: impl std::future::Future<Output = T>) -> T {
+        if let Some(a) = &self.ascii {
+            a.swap(self.plant.boards_vec_mut());
+        }
+        let out = self.rt.block_on(f);
+        if let Some(a) = &self.ascii {
+            a.swap(self.plant.boards_vec_mut());
+        }
         if let Some(m) = self.monitor.as_mut() {
             m.drain(self.plant.now());
         }
+        out
     }
 }
 
-impl<M: CanMedium> BringupClock for SimTime<M> {
+impl<M: CanMedium, B: CanBus> BringupClock for SimTime<M, B> {
     fn pump(&mut self) {
         self.advance_to(self.plant.now() + PUMP);
     }
@@ -154,7 +190,7 @@ impl<M: CanMedium> BringupClock for SimTime<M> {
     }
 }
 
-impl<M: CanMedium> RunClock for SimTime<M> {
+impl<M: CanMedium, B: CanBus> RunClock for SimTime<M, B> {
     const NAME: &'static str = "simulated time";
 
     fn link_counts(&self) -> LinkCounts {
@@ -180,20 +216,73 @@ impl SimRunner<VirtualBus> {
     }
 }
 
-impl<M: CanMedium, A: AnalogOut, E: EncoderIn> Runner<SimTime<M>, M::Socket, A, E> {
+impl SimWheelsRunner {
+    /// The built-in plant for `config` with `faults` on a new virtual bus, its wheels as the
+    /// config has them: on the bus, or with `[ascii]` each board answering the ODrive ASCII
+    /// protocol on an in-memory line (the USB or UART time of each exchange on the paused
+    /// clock) to the same link as on hardware ([`AsciiWheelBus::spawn_tasks`]); brought up on
+    /// simulated time.
+    pub fn simulated_wheels(
+        config: &ForkliftConfig,
+        faults: SimFaults,
+        options: RunOptions,
+    ) -> Result<Self, RunError> {
+        let (plant, devices) = SimTimePlant::new(config, faults)?;
+        let rt = paused_runtime()?;
+        let (link, ascii) = match (link_settings(config), &config.ascii) {
+            (Some(settings), Some(table)) => {
+                let media: Vec<Medium> = table
+                    .ports
+                    .iter()
+                    .map(|p| match p.link {
+                        AsciiLinkKind::Uart => Medium::Uart { baud: p.baud },
+                        AsciiLinkKind::Usb => Medium::Usb,
+                    })
+                    .collect();
+                let (boards, lines) = SimAsciiBoards::start(rt.handle(), settings.dialect, &media);
+                let ports = port_specs(config, None).into_iter().zip(lines).collect();
+                let name = config.can.first().map_or("ascii", |b| b.interface.as_str());
+                let bus = AsciiWheelBus::spawn_tasks(name, rt.handle(), ports, settings)?;
+                (Some(bus), Some(boards))
+            }
+            _ => (None, None),
+        };
+        let devices = Devices::with_wheels(devices, config, link);
+        Self::bring_up_on(config, plant, devices, options, rt, ascii)
+    }
+}
+
+/// A current-thread runtime started with paused time.
+fn paused_runtime() -> Result<Runtime, RunError> {
+    tokio::runtime::Builder::new_current_thread()
+        .enable_time()
+        .start_paused(true)
+        .build()
+        .map_err(RunError::Runtime)
+}
+
+impl<M: CanMedium, B: CanBus, A: AnalogOut, E: EncoderIn> Runner<SimTime<M, B>, B, A, E> {
     /// Bring up `devices` (the drivers over `plant`'s devices, possibly wrapped) for `config`
     /// on simulated time.
     pub fn bring_up(
         config: &ForkliftConfig,
         plant: SimTimePlant<M>,
-        mut devices: Devices<M::Socket, A, E>,
+        devices: Devices<B, A, E>,
         options: RunOptions,
     ) -> Result<Self, RunError> {
-        let rt = tokio::runtime::Builder::new_current_thread()
-            .enable_time()
-            .start_paused(true)
-            .build()
-            .map_err(RunError::Runtime)?;
+        Self::bring_up_on(config, plant, devices, options, paused_runtime()?, None)
+    }
+
+    /// [`Self::bring_up`] on `rt` (paused, with the tasks of `devices` spawned on it), the
+    /// boards' ASCII lines `ascii` served on it.
+    fn bring_up_on(
+        config: &ForkliftConfig,
+        plant: SimTimePlant<M>,
+        mut devices: Devices<B, A, E>,
+        options: RunOptions,
+        rt: Runtime,
+        ascii: Option<SimAsciiBoards<M::Socket>>,
+    ) -> Result<Self, RunError> {
         // Tokio's paused clock at the plant's time zero.
         let origin = rt.block_on(async { tokio::time::Instant::now() });
         let link = InProcessLink::new(config.link_key()?, config.gate_settings());
@@ -216,6 +305,7 @@ impl<M: CanMedium, A: AnalogOut, E: EncoderIn> Runner<SimTime<M>, M::Socket, A, 
             stop: Arc::new(StopSignal::default()),
             slow_side: None,
             monitor,
+            ascii,
             monitor_at_start: (0, 0),
             link,
             script: None,
@@ -252,6 +342,11 @@ impl<M: CanMedium, A: AnalogOut, E: EncoderIn> Runner<SimTime<M>, M::Socket, A, 
     /// The plant, for fault injection.
     pub fn plant_mut(&mut self) -> &mut SimTimePlant<M> {
         &mut self.clock.plant
+    }
+
+    /// The wheels' ODrive ASCII lines when the wheels are over `[ascii]`, for fault injection.
+    pub fn ascii_lines(&self) -> Option<&SimAsciiBoards<M::Socket>> {
+        self.clock.ascii()
     }
 
     /// Simulated time when the run (after bring-up) started.
@@ -443,7 +538,7 @@ impl<M: CanMedium, A: AnalogOut, E: EncoderIn> Runner<SimTime<M>, M::Socket, A, 
                 clock.pump();
             }
             handle.abort();
-            let end = clock.rt.block_on(handle).unwrap_or_default();
+            let end = clock.run_tasks(handle).unwrap_or_default();
             shutdown.servo_off = end
                 .servo_off
                 .into_iter()
@@ -474,7 +569,7 @@ impl<M: CanMedium, A: AnalogOut, E: EncoderIn> Runner<SimTime<M>, M::Socket, A, 
             shutdown,
         };
         let labels = std::mem::take(&mut options.labels);
-        super::report(SimTime::<M>::NAME, &mut task, &common, labels, ending)
+        super::report(SimTime::<M, B>::NAME, &mut task, &common, labels, ending)
     }
 }
 

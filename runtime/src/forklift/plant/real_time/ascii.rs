@@ -1,24 +1,24 @@
 //! The plant's wheel boards over the ODrive ASCII protocol (a config with `[ascii]`): one thread
 //! with its own tokio runtime serving each mock board on the device end of its own
-//! pseudo-terminal, answering every command line with the mock's ASCII handler on the plant's
-//! board (the one the physics thread steps and the chassis couples), through that board's
-//! [`AsciiFaults`]. A board silenced with [`super::RealTimePlant::silence_node`] answers
-//! nothing over ASCII either.
+//! pseudo-terminal ([`board_line`]: the mock's ASCII handler on the plant's board, the one the
+//! physics thread steps and the chassis couples, through that board's [`AsciiFaults`]). A
+//! board silenced with [`super::RealTimePlant::silence_node`] answers nothing over ASCII either.
 
 use std::path::PathBuf;
 use std::sync::mpsc;
-use std::sync::{Arc, Mutex};
+use std::sync::{Arc, Mutex, MutexGuard};
 use std::thread::JoinHandle;
 
 use drivebus_drivers::serial::pty_pair;
-use drivebus_drivers::sim::odrive::{AsciiFaults, AsciiMock};
-use drivebus_protocol::odrive::ascii::{LineEvent, LineSplitter, SplitterOptions};
-use tokio::io::{AsyncReadExt, AsyncWriteExt};
+use drivebus_drivers::sim::odrive::{AsciiFaults, MockOdrive};
+use drivebus_protocol::odrive::can::Dialect;
 use tokio::sync::oneshot;
 
+use super::PlantSocket;
 use super::physics::{Shared, lock};
 use super::serial::READY_WAIT;
 use crate::forklift::plant::PlantError;
+use crate::forklift::plant::ascii_line::{BoardSlot, board_line};
 
 /// The running ASCII server of the plant's boards.
 #[derive(Debug)]
@@ -108,7 +108,15 @@ fn serve(
             // while the runner has not opened the path yet.
             holds.push(pair.host_end);
             let (shared, faults) = (Arc::clone(shared), Arc::clone(faults));
-            tasks.spawn(board_line(shared, faults, board, pair.device_end));
+            // The plant's boards are ODrive v3.6 with firmware 0.5; the pty is the line.
+            tasks.spawn(board_line(
+                shared,
+                faults,
+                board,
+                Dialect::V05,
+                None,
+                pair.device_end,
+            ));
         }
         if ready.send(Ok(paths)).is_err() {
             return;
@@ -118,61 +126,8 @@ fn serve(
     });
 }
 
-/// Answer board `board`'s command lines on `io` until it closes.
-async fn board_line(
-    shared: Arc<Shared>,
-    faults: Arc<Mutex<Vec<AsciiFaults>>>,
-    board: usize,
-    mut io: drivebus_drivers::serial::SerialStream,
-) {
-    // The plant's boards are ODrive v3.6 with firmware 0.5.
-    let mut splitter = LineSplitter::new(SplitterOptions::DEVICE_V05);
-    let mut buf = [0u8; 512];
-    loop {
-        let n = match io.read(&mut buf).await {
-            Ok(0) | Err(_) => return,
-            Ok(n) => n,
-        };
-        let mut input: &[u8] = buf.get(..n).unwrap_or_default();
-        let mut out = Vec::new();
-        while let Some(ev) = splitter.next_event(&mut input) {
-            let LineEvent::Line(line) = ev else { continue };
-            let f = lock(&faults).get(board).copied().unwrap_or_default();
-            if let Some(bytes) = answer(&shared, board, f, line) {
-                out.extend_from_slice(&bytes);
-            }
-        }
-        if out.is_empty() {
-            continue;
-        }
-        let delay = lock(&faults)
-            .get(board)
-            .map(|f| f.reply_delay)
-            .unwrap_or_default();
-        if !delay.is_zero() {
-            tokio::time::sleep(delay).await;
-        }
-        if io.write_all(&out).await.is_err() {
-            return;
-        }
+impl BoardSlot<PlantSocket> for Shared {
+    fn boards(&self) -> MutexGuard<'_, Vec<MockOdrive<PlantSocket>>> {
+        lock(&self.boards)
     }
-}
-
-/// The bytes board `board` answers `line` with, through `faults` (and its CAN-side silence).
-fn answer(shared: &Shared, board: usize, faults: AsciiFaults, line: &[u8]) -> Option<Vec<u8>> {
-    let mut boards = lock(&shared.boards);
-    if board >= boards.len() {
-        return None;
-    }
-    // The mock's ASCII handler owns the board it answers for: the board leaves its place for
-    // the line and comes back to it (no allocation: the vector keeps its capacity).
-    let mut mock = AsciiMock::on_board(boards.remove(board));
-    let silent = mock.board().faults().silent;
-    let reply = mock.handle_line(line);
-    boards.insert(board, mock.into_board());
-    AsciiFaults {
-        silent: faults.silent || silent,
-        ..faults
-    }
-    .reply_bytes(&reply)
 }

@@ -9,6 +9,8 @@
 //! write returns). The MR-J4 stations sit behind a [`MockLine`] that the runner serves on an
 //! in-memory line at the other end of the slow side's link.
 
+pub mod ascii;
+
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Duration;
@@ -120,6 +122,12 @@ impl<M: CanMedium> SimTimePlant<M> {
 
     /// The mock boards, for fault injection.
     pub fn boards_mut(&mut self) -> &mut [MockOdrive<M::Socket>] {
+        &mut self.boards
+    }
+
+    /// The boards themselves, for a runner that lends them to their ASCII lines
+    /// ([`ascii::SimAsciiBoards::swap`]) while its runtime runs.
+    pub(crate) fn boards_vec_mut(&mut self) -> &mut Vec<MockOdrive<M::Socket>> {
         &mut self.boards
     }
 
