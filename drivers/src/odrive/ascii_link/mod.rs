@@ -23,6 +23,10 @@
 //!   timeout, error line and port failure is counted per board in [`AsciiLinkHealth`], which the
 //!   cycle reads lock-free (the runtime stops a running machine on a new one).
 //!
+//! * On simulated time the same link runs as one task per board on the caller's (paused)
+//!   runtime over a given stream ([`AsciiWheelBus::spawn_tasks`]), looking at its queue every
+//!   [`TASK_TICK`] of the runtime's clock instead of blocking a thread.
+//!
 //! ```text
 //! let bus = AsciiWheelBus::open("ascii", &ports, settings)?;   // one link thread per port
 //! let health = bus.health();                                    // Arc<AsciiLinkHealth>
