@@ -293,7 +293,7 @@ async fn one_driver_drives_a_wheel_over_ascii_and_can() {
     }];
     let link = AsciiWheelBus::open("ascii", &ports, settings).unwrap();
     let mut od: OdriveBus<WheelBus<VirtualSocket>> = OdriveBus::new(
-        WheelBus::Ascii(link),
+        WheelBus::Ascii(Box::new(link)),
         Dialect::V05,
         Arc::new(MonotonicClock::new()),
     );

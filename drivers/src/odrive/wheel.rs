@@ -19,8 +19,9 @@ use crate::can::{BusError, CanBus, ErrorClass, Filter, Received};
 pub enum WheelBus<C> {
     /// The wheels on a CAN bus.
     Can(C),
-    /// The wheels' boards over ODrive ASCII, one serial port per board.
-    Ascii(AsciiWheelBus),
+    /// The wheels' boards over ODrive ASCII, one serial port per board (boxed: the link's
+    /// ends are far larger than a socket).
+    Ascii(Box<AsciiWheelBus>),
 }
 
 impl<C> WheelBus<C> {

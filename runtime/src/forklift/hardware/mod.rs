@@ -231,7 +231,7 @@ pub fn open(config: &ForkliftConfig, options: &HardwareOptions) -> Result<Hardwa
     let wheels = match ascii::open_wheel_link(config, None)
         .map_err(|source| HardwareError::WheelLink { source })?
     {
-        Some(link) => WheelBus::Ascii(link),
+        Some(link) => WheelBus::Ascii(Box::new(link)),
         None => WheelBus::Can(open_can_bus(&options.sysfs_root, first)?),
     };
     let other_buses = buses

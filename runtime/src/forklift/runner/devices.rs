@@ -92,7 +92,7 @@ impl<S: CanBus + Send> Devices<WheelBus<S>, SimAnalogOut, SimEncoderIn> {
         link: Option<AsciiWheelBus>,
     ) -> Self {
         let (bus, monitor) = match link {
-            Some(link) => (WheelBus::Ascii(link), None),
+            Some(link) => (WheelBus::Ascii(Box::new(link)), None),
             None => (
                 WheelBus::Can(devices.can),
                 Some(WheelBus::Can(devices.monitor)),

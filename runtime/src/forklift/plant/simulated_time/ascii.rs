@@ -1,6 +1,6 @@
 //! The simulated-time plant's wheel boards over the ODrive ASCII protocol (a config with
 //! `[ascii]`): each board answers on an in-memory line (`tokio::io::duplex`) served by a task on
-//! the runner's paused runtime ([`board_line`], the same handler as on real time), each reply
+//! the runner's paused runtime (`plant/ascii_line.rs`, the same handler as on real time), each reply
 //! after the line's modelled time on the paused clock (the link budget's arithmetic: every
 //! byte's time and, over USB, 1 ms a query). The boards stay the plant's: the runner lends
 //! them to the line tasks while it lets the runtime run ([`SimAsciiBoards::swap`]) and takes
