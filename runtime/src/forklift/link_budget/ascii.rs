@@ -31,6 +31,14 @@ pub const USB_FULL_SPEED_BYTES_PER_S: f64 = 19.0 * 64.0 * 1000.0;
 /// The turnaround counted per query over USB, s (one full-speed frame).
 pub const USB_QUERY_TURNAROUND_S: f64 = 1e-3;
 
+/// The medium of `port`: its UART at its baud rate, or its USB port.
+pub fn port_medium(port: &AsciiPort) -> Medium {
+    match port.link {
+        AsciiLinkKind::Uart => Medium::Uart { baud: port.baud },
+        AsciiLinkKind::Usb => Medium::Usb,
+    }
+}
+
 /// The worst-case load of port `index` (`port`) carrying axes of `bus` at `wheel_loop_hz`.
 pub fn ascii_port_load(
     index: usize,
@@ -85,10 +93,7 @@ pub fn ascii_port_load(
     LinkLoad {
         index,
         name: port.path.display().to_string(),
-        medium: match port.link {
-            AsciiLinkKind::Uart => Medium::Uart { baud: port.baud },
-            AsciiLinkKind::Usb => Medium::Usb,
-        },
+        medium: port_medium(port),
         wheel_loop_hz,
         lines,
         cycle_cost: Some(CycleCost {
@@ -113,23 +118,9 @@ pub fn check_port(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::forklift::config::{CanNode, DialectName, WheelPosition};
 
     fn bus(encoder_rate_ms: u32) -> CanBus {
-        CanBus {
-            interface: "ascii".into(),
-            bitrate: 1_000_000,
-            dialect: DialectName::V05,
-            setpoint: SetpointKind::Torque,
-            heartbeat_rate_ms: 100,
-            encoder_rate_ms,
-            other_cyclic_hz: 0.0,
-            nodes: WheelPosition::ALL
-                .iter()
-                .enumerate()
-                .map(|(i, &wheel)| CanNode { id: i as u8, wheel })
-                .collect(),
-        }
+        super::super::four_axes("ascii", encoder_rate_ms)
     }
 
     fn port(link: AsciiLinkKind) -> AsciiPort {

@@ -79,24 +79,11 @@ pub fn check_bus(
 
 #[cfg(test)]
 mod tests {
+    use super::super::four_axes as bus;
     use super::*;
-    use crate::forklift::config::{CanNode, DialectName, SetpointKind, WheelPosition};
 
     fn four_axes(encoder_rate_ms: u32) -> CanBus {
-        CanBus {
-            interface: "can0".into(),
-            bitrate: 1_000_000,
-            dialect: DialectName::V05,
-            setpoint: SetpointKind::Torque,
-            heartbeat_rate_ms: 100,
-            encoder_rate_ms,
-            other_cyclic_hz: 0.0,
-            nodes: WheelPosition::ALL
-                .iter()
-                .enumerate()
-                .map(|(i, &wheel)| CanNode { id: i as u8, wheel })
-                .collect(),
-        }
+        bus("can0", encoder_rate_ms)
     }
 
     #[test]

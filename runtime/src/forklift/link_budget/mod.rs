@@ -15,7 +15,9 @@ use core::fmt;
 
 use thiserror::Error;
 
-pub use ascii::{USB_FULL_SPEED_BYTES_PER_S, USB_QUERY_TURNAROUND_S, ascii_port_load, check_port};
+pub use ascii::{
+    USB_FULL_SPEED_BYTES_PER_S, USB_QUERY_TURNAROUND_S, ascii_port_load, check_port, port_medium,
+};
 pub use can::{bus_load, check_bus, worst_case_extended_frame_bits, worst_case_frame_bits};
 
 /// Bits a character takes on an 8N1 UART.
@@ -290,5 +292,26 @@ fn per_s(period_ms: u32) -> f64 {
         0.0
     } else {
         1000.0 / f64::from(period_ms)
+    }
+}
+
+/// Four wheel axes (nodes 0..=3) on `interface` at 1 Mbit/s, 0.5, torque setpoints, heartbeats
+/// every 100 ms and the estimates every `encoder_rate_ms`: the machine the budgets' tests count.
+#[cfg(test)]
+fn four_axes(interface: &str, encoder_rate_ms: u32) -> crate::forklift::config::CanBus {
+    use crate::forklift::config::{CanNode, DialectName, SetpointKind, WheelPosition};
+    crate::forklift::config::CanBus {
+        interface: interface.into(),
+        bitrate: 1_000_000,
+        dialect: DialectName::V05,
+        setpoint: SetpointKind::Torque,
+        heartbeat_rate_ms: 100,
+        encoder_rate_ms,
+        other_cyclic_hz: 0.0,
+        nodes: WheelPosition::ALL
+            .iter()
+            .enumerate()
+            .map(|(i, &wheel)| CanNode { id: i as u8, wheel })
+            .collect(),
     }
 }

@@ -32,10 +32,9 @@ use super::operator::{InProcessLink, OPERATOR_PERIOD_S, OperatorScript};
 use super::report::{MonitorFigures, RtFigures};
 use super::{Composition, Devices, Ending, RunClock, RunError, RunOptions, RunReport, Runner};
 use crate::forklift::bringup::{BringupClock, StationBringup, StationError};
-use crate::forklift::config::AsciiLinkKind;
 use crate::forklift::config::ForkliftConfig;
 use crate::forklift::hardware::ascii::{link_settings, port_specs};
-use crate::forklift::link_budget::Medium;
+use crate::forklift::link_budget::{Medium, port_medium};
 use crate::forklift::machine::CycleSnapshot;
 use crate::forklift::plant::simulated_time::ascii::SimAsciiBoards;
 use crate::forklift::plant::{CanMedium, SimFaults, SimTimePlant};
@@ -231,14 +230,7 @@ impl SimWheelsRunner {
         let rt = paused_runtime()?;
         let (link, ascii) = match (link_settings(config), &config.ascii) {
             (Some(settings), Some(table)) => {
-                let media: Vec<Medium> = table
-                    .ports
-                    .iter()
-                    .map(|p| match p.link {
-                        AsciiLinkKind::Uart => Medium::Uart { baud: p.baud },
-                        AsciiLinkKind::Usb => Medium::Usb,
-                    })
-                    .collect();
+                let media: Vec<Medium> = table.ports.iter().map(port_medium).collect();
                 let (boards, lines) = SimAsciiBoards::start(rt.handle(), settings.dialect, &media);
                 let ports = port_specs(config, None).into_iter().zip(lines).collect();
                 let name = config.can.first().map_or("ascii", |b| b.interface.as_str());
