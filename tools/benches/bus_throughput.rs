@@ -2,9 +2,10 @@
 //! side by side in one run, printing the figures (a benchmark, never a test: no threshold).
 //!
 //! ```text
-//! cargo bench -p drivebus-tools --bench bus_throughput                 # both parts
+//! cargo bench -p drivebus-tools --bench bus_throughput                 # decode 1M, dump 50k and 1M
+//! cargo bench -p drivebus-tools --bench bus_throughput -- all 400000    # decode 400k, the same floods
 //! cargo bench -p drivebus-tools --bench bus_throughput -- decode 200000
-//! cargo bench -p drivebus-tools --bench bus_throughput -- dump 100000
+//! cargo bench -p drivebus-tools --bench bus_throughput -- dump 50000 1000000
 //! ```
 //!
 //! - **decode**: one candump log (the run's own `tests/fixtures/run_v05_can.log`, four 0.5 nodes,
@@ -18,7 +19,10 @@
 //!   (`can.Bus(interface="socketcand")`, `recv`, `Database.decode_message`, one printed line per
 //!   frame); CPU time per received frame of each. The flood is `drivebus replay` of a log whose
 //!   frames share one instant (sent as fast as the socket takes them). A client that falls behind
-//!   loses frames at the server (counted there): each side is charged for what it received.
+//!   loses frames at the server: each side is charged for what it received, and what each lost
+//!   is printed beside it (the flood less what it printed, and the server's own count of what
+//!   it dropped for that client); the two ratios are CPU per received frame and frames
+//!   received.
 //!
 //! Needs `python3` with `cantools` and `python-can` (`pip install cantools python-can`;
 //! `DRIVEBUS_PYTHON` picks another interpreter).
@@ -219,19 +223,62 @@ fn lines_of(stream: impl Read + Send + 'static) -> mpsc::Receiver<String> {
     rx
 }
 
+/// Wait for `bus serve`'s line that a client joined, within 30 s; its peer address.
+fn joined(serve_err: &mpsc::Receiver<String>, what: &str) -> String {
+    let line = wait_line(serve_err, what);
+    line.strip_prefix("drivebus bus serve: client ")
+        .and_then(|r| r.split_once(" joined"))
+        .map(|(peer, _)| peer.to_owned())
+        .unwrap_or_else(|| panic!("{what}: not a join line: {line}"))
+}
+
+/// What `bus serve` counted for one client when it left: frames sent to it, dropped for it.
+#[derive(Debug, Clone, Copy, Default)]
+struct ServerCount {
+    out: u64,
+    dropped: u64,
+}
+
+/// The counts of `... N out, M dropped (slow reader) ...` in a leave line.
+fn server_count(line: &str) -> Option<ServerCount> {
+    let before = |needle: &str| -> Option<u64> {
+        let head = line.split(needle).next()?;
+        head.rsplit(' ').next()?.parse().ok()
+    };
+    Some(ServerCount {
+        out: before(" out,")?,
+        dropped: before(" dropped (slow reader)")?,
+    })
+}
+
+/// One side of the dump comparison.
+struct Side {
+    name: &'static str,
+    received: u64,
+    cpu_s: f64,
+    server: ServerCount,
+}
+
+impl Side {
+    fn cpu_per_frame_us(&self) -> f64 {
+        self.cpu_s / self.received.max(1) as f64 * 1e6
+    }
+}
+
 fn bench_dump(frames: usize) {
     let log = scratch("bus_throughput_flood.log");
     big_log(frames, &log, true);
     let mut serve = drivebus()
         .args(["bus", "serve", "--listen", "127.0.0.1:0"])
         .stdout(Stdio::piped())
-        .stderr(Stdio::null())
+        .stderr(Stdio::piped())
         .spawn()
         .expect("drivebus bus serve");
     let url = wait_line(
         &lines_of(serve.stdout.take().expect("stdout")),
         "bus serve address",
     );
+    let serve_err = lines_of(serve.stderr.take().expect("stderr"));
     let addr = url
         .strip_prefix("socketcand://")
         .and_then(|r| r.split_once('/'))
@@ -248,6 +295,9 @@ fn bench_dump(frames: usize) {
         .expect("drivebus dump");
     let dump_err = lines_of(dump.stderr.take().expect("stderr"));
     let dump_lines = count_lines(dump.stdout.take().expect("stdout"));
+    let listening = wait_line(&dump_err, "dump listening");
+    assert!(listening.contains("listening on"), "{listening}");
+    let dump_peer = joined(&serve_err, "dump joined");
     let mut py = Command::new(python())
         .args(["-c", PY_LOOP])
         .arg(dbc())
@@ -258,10 +308,9 @@ fn bench_dump(frames: usize) {
         .expect("python3 with python-can and cantools");
     let py_err = lines_of(py.stderr.take().expect("stderr"));
     let py_lines = count_lines(py.stdout.take().expect("stdout"));
-    let listening = wait_line(&dump_err, "dump listening");
-    assert!(listening.contains("listening on"), "{listening}");
     let ready = wait_line(&py_err, "python-can ready");
     assert_eq!(ready, "ready", "python: {ready}");
+    let py_peer = joined(&serve_err, "python-can joined");
     let start = Instant::now();
     let mut replay = drivebus()
         .arg("replay")
@@ -275,28 +324,63 @@ fn bench_dump(frames: usize) {
     let sent_s = start.elapsed().as_secs_f64();
     let dump_cpu = reap(&mut dump, "drivebus dump");
     let py_cpu = reap(&mut py, "python-can loop");
+    // The server's count of each receiver, from the lines it prints as they leave.
+    let mut counts = std::collections::HashMap::new();
+    while counts.len() < 2 {
+        let line = wait_line(&serve_err, "bus serve's leave lines");
+        for peer in [&dump_peer, &py_peer] {
+            if let Some(rest) = line.strip_prefix(&format!("drivebus bus serve: client {peer}: ")) {
+                counts.insert(peer.clone(), server_count(rest).expect("leave counts"));
+            }
+        }
+    }
     let _ = serve.kill();
     let _ = serve.wait();
-    let got_dump = dump_lines.join().expect("counter");
-    let got_py = py_lines.join().expect("counter");
+    let sides = [
+        Side {
+            name: "drivebus dump",
+            received: dump_lines.join().expect("counter"),
+            cpu_s: dump_cpu,
+            server: counts[&dump_peer],
+        },
+        Side {
+            name: "python-can+cantools",
+            received: py_lines.join().expect("counter"),
+            cpu_s: py_cpu,
+            server: counts[&py_peer],
+        },
+    ];
     println!(
         "dump: a flood of {frames} frames through drivebus bus serve (socketcand, loopback), sent in {sent_s:.2} s ({:.0} frames/s; replay used {replay_cpu:.2} s CPU)",
         frames as f64 / sent_s
     );
-    let per = |cpu: f64, got: u64| cpu / got.max(1) as f64 * 1e6;
+    for s in &sides {
+        let lost = (frames as u64).saturating_sub(s.received);
+        println!(
+            "  {:<19} {:>8} received, {:>8} lost ({:>5.1} %; the server sent {}, dropped {} for a slow reader)  {:>7.3} s CPU  {:>6.2} us CPU/received frame",
+            s.name,
+            s.received,
+            lost,
+            100.0 * lost as f64 / frames.max(1) as f64,
+            s.server.out,
+            s.server.dropped,
+            s.cpu_s,
+            s.cpu_per_frame_us()
+        );
+    }
+    let [d, p] = &sides;
     println!(
-        "  drivebus dump       {got_dump:>8} frames received  {dump_cpu:>7.3} s CPU  {:>7.2} us CPU/frame",
-        per(dump_cpu, got_dump)
-    );
-    println!(
-        "  python-can+cantools {got_py:>8} frames received  {py_cpu:>7.3} s CPU  {:>7.2} us CPU/frame",
-        per(py_cpu, got_py)
-    );
-    println!(
-        "  ratio: {:.1}x less CPU per received frame",
-        per(py_cpu, got_py) / per(dump_cpu, got_dump)
+        "  ratios: {:.1}x less CPU per received frame; {:.2}x the frames received ({} against {})",
+        p.cpu_per_frame_us() / d.cpu_per_frame_us(),
+        d.received as f64 / p.received.max(1) as f64,
+        d.received,
+        p.received
     );
 }
+
+/// Flood sizes of `-- dump` without a size: a flood the Python loop nearly keeps up with
+/// and one it falls far behind in.
+const FLOODS: [usize; 2] = [50_000, 1_000_000];
 
 fn main() {
     let args: Vec<String> = std::env::args()
@@ -304,15 +388,22 @@ fn main() {
         .filter(|a| a != "--bench")
         .collect();
     let part = args.first().map_or("all", String::as_str);
-    let n = |default: usize| {
-        args.get(1)
-            .and_then(|v| v.parse::<usize>().ok())
-            .unwrap_or(default)
-    };
+    let sizes: Vec<usize> = args
+        .iter()
+        .skip(1)
+        .filter_map(|v| v.parse::<usize>().ok())
+        .collect();
     if matches!(part, "all" | "decode") {
-        bench_decode(n(200_000));
+        bench_decode(sizes.first().copied().unwrap_or(1_000_000));
     }
     if matches!(part, "all" | "dump") {
-        bench_dump(n(100_000));
+        let floods = if part == "dump" && !sizes.is_empty() {
+            sizes
+        } else {
+            FLOODS.to_vec()
+        };
+        for frames in floods {
+            bench_dump(frames);
+        }
     }
 }

@@ -2,7 +2,8 @@
 //! the run's own `can.log` decides 0.5, a contradicted dialect is a warning naming the frame, a
 //! log that cannot be decided asks for `--dialect`, candump filters, the `candump -x` direction
 //! flags, global options after the subcommand, no ANSI escapes into a pipe, the pty parity note
-//! at debug level, and `scan --dialect 0.5` on a 0.6 bus warning.
+//! and the run's other nodes on a shared bus at debug level, and `scan --dialect 0.5` on a 0.6
+//! bus warning.
 
 mod cli_support;
 
@@ -244,4 +245,38 @@ fn scan_as_0_5_on_a_0_6_bus_warns_and_auto_tells_0_6() {
     assert_eq!(nodes[0]["serial"], "3A5F00000000");
     assert_eq!(nodes[0]["version"], "hw 4.4.58 fw 0.6.11");
     assert_eq!(doc["warnings"].as_array().map(Vec::len), Some(0));
+}
+
+#[test]
+fn other_nodes_on_a_shared_bus_are_debug_chatter_in_a_run() {
+    let (_serve, url, _err) = cli_support::bus_serve();
+    // Node 9 is not one of the machine's: its heartbeats are another machine's traffic.
+    let _other = cli_support::sim_odrive(&url, &["--dialect", "0.5", "--nodes", "9"]);
+    let sim = cli_support::stall_proof_sim_config("run_other_nodes", "");
+    let args = [
+        "run",
+        "--sim-config",
+        &sim,
+        "--iface",
+        &url,
+        "--duration",
+        "1",
+        "--mission",
+        "none",
+    ];
+    let quiet = "from a node not configured on this bus";
+    let out = cli_support::drivebus_run(&args);
+    assert_success(&out);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains(quiet), "{err}");
+    let mut debug = args.to_vec();
+    debug.extend(["--log-level", "debug"]);
+    let out = cli_support::drivebus_run(&debug);
+    assert_success(&out);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.lines()
+            .any(|l| l.contains("DEBUG") && l.contains("node 9:") && l.contains(quiet)),
+        "{err}"
+    );
 }

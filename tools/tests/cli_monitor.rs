@@ -161,6 +161,37 @@ fn monitor_shows_the_nodes_of_a_served_bus_says_when_too_small_and_quits_on_q() 
 }
 
 #[test]
+fn monitor_decides_the_dialect_from_the_traffic_and_shows_a_contradicted_one() {
+    // 0.5 mock boards: decided by their heartbeats (byte 7 = 0x80), said in the title.
+    let (_serve, url, _serve_err) = bus_serve();
+    let _sim = sim_odrive(&url, &["--dialect", "0.5", "--nodes", "0"]);
+    let mut tty = OnPty::spawn(&["monitor", "--iface", &url], 30, 100);
+    let screen = tty.wait_for(&["ODrive 0.5", "node 0", "IDLE"]);
+    assert!(!screen.contains("WARNING"), "{screen}");
+    tty.press("q");
+    let (ok, screen) = tty.wait_exit();
+    assert!(ok, "monitor failed:\n{screen}");
+    assert!(
+        screen.contains("drivebus monitor: dialect 0.5, decided by frame"),
+        "{screen}"
+    );
+
+    // 0.6 boards watched as 0.5: the view warns with the frame (their Address reply), and the
+    // warning stays on the normal screen after q.
+    let (_serve6, url6, _serve_err6) = bus_serve();
+    let _sim6 = sim_odrive(&url6, &["--dialect", "0.6", "--nodes", "0"]);
+    let mut tty = OnPty::spawn(&["monitor", "--iface", &url6, "--dialect", "0.5"], 30, 100);
+    tty.wait_for(&["ODrive 0.5", "WARNING: decoding as 0.5 but frame"]);
+    tty.press("q");
+    let (ok, screen) = tty.wait_exit();
+    assert!(ok, "monitor failed:\n{screen}");
+    assert!(
+        screen.contains("drivebus monitor: warning: decoding as 0.5 but frame"),
+        "{screen}"
+    );
+}
+
+#[test]
 fn monitor_on_a_bus_nobody_serves_is_an_io_error_before_the_screen_changes() {
     let port = std::net::TcpListener::bind("127.0.0.1:0")
         .expect("bind")

@@ -326,3 +326,123 @@ fn can_endpoint_access_errors_and_status_on_a_shared_bus() {
         assert_eq!(out.status.code(), Some(3), "{cmd}");
     }
 }
+
+fn stderr(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+#[test]
+fn can_dialect_auto_decides_from_the_traffic_in_both_dialects_and_a_contradicted_one_warns() {
+    // 0.5: the mock's heartbeat has byte 7 = 0x80 (trajectory done), which 0.6 never sends.
+    let (_serve, url, _err) = bus_serve();
+    let _sim = sim_odrive(&url, &["--dialect", "0.5", "--nodes", "0"]);
+    let status = drivebus_run(&["odrive", "--iface", &url, "--node", "0", "status", "--json"]);
+    assert_success(&status);
+    assert_eq!(json(&status)["dialect"], "0.5");
+    assert!(
+        stderr(&status).contains("drivebus odrive: dialect 0.5, decided by frame")
+            && stderr(&status).contains("heartbeat has byte 7 = 0x80"),
+        "{}",
+        stderr(&status)
+    );
+    assert!(!stderr(&status).contains("warning"), "{}", stderr(&status));
+
+    // 0.6: the mock answers the Address query; a given 0.5 is used and warned about.
+    let (_serve6, url6, _err6) = bus_serve();
+    let _sim6 = sim_odrive(&url6, &["--dialect", "0.6", "--nodes", "0", "--calibrated"]);
+    let status = drivebus_run(&[
+        "odrive", "--iface", &url6, "--node", "0", "status", "--json",
+    ]);
+    assert_success(&status);
+    assert_eq!(json(&status)["dialect"], "0.6");
+    assert_eq!(json(&status)["version"], "hw 4.4.58 fw 0.6.11");
+    assert!(
+        stderr(&status).contains("drivebus odrive: dialect 0.6, decided by frame")
+            && stderr(&status).contains("sent an Address frame (serial 3A5F00000000"),
+        "{}",
+        stderr(&status)
+    );
+    let given = drivebus_run(&[
+        "odrive",
+        "--iface",
+        &url6,
+        "--node",
+        "0",
+        "--dialect",
+        "0.5",
+        "status",
+    ]);
+    assert_success(&given);
+    assert!(
+        stderr(&given).contains("drivebus odrive: warning: using 0.5 but frame")
+            && stderr(&given).contains("sent an Address frame (serial 3A5F00000000"),
+        "{}",
+        stderr(&given)
+    );
+    let agreed = drivebus_run(&[
+        "odrive",
+        "--iface",
+        &url6,
+        "--node",
+        "0",
+        "--dialect",
+        "0.6",
+        "status",
+    ]);
+    assert_success(&agreed);
+    assert!(!stderr(&agreed).contains("warning"), "{}", stderr(&agreed));
+}
+
+#[test]
+fn can_dialect_auto_on_a_bus_that_does_not_tell_asks_for_the_dialect() {
+    let (_serve, url, _err) = bus_serve();
+    let out = drivebus_run(&[
+        "odrive",
+        "--iface",
+        &url,
+        "--node",
+        "0",
+        "--timeout-ms",
+        "300",
+        "status",
+    ]);
+    assert_one_error_line(
+        &out,
+        &[
+            "cannot tell the ODrive dialect",
+            "give --dialect 0.5 or --dialect 0.6",
+        ],
+    );
+    assert_eq!(out.status.code(), Some(2));
+}
+
+#[test]
+fn ascii_dialect_auto_reads_the_firmware_version_of_the_board_in_both_dialects() {
+    for (dialect, fw) in [("0.5", "0.5.6"), ("0.6", "0.6.11")] {
+        let (_sim, pty) = sim_odrive_serial(&["--dialect", dialect]);
+        let args = [
+            "odrive",
+            "--serial",
+            &pty,
+            "--timeout-ms",
+            "1000",
+            "status",
+            "--json",
+        ];
+        let status = drivebus_run(&args);
+        assert_success(&status);
+        assert_eq!(json(&status)["dialect"], dialect);
+        assert_eq!(json(&status)["state"], "IDLE");
+        assert!(
+            stderr(&status).contains(&format!(
+                "drivebus odrive: dialect {dialect}, decided by the board: it reports firmware {fw} (`i`)"
+            )),
+            "{}",
+            stderr(&status)
+        );
+        // The i lines were read to their end: the next command's replies are its own.
+        let errors = drivebus_run(&["odrive", "--serial", &pty, "errors", "--json"]);
+        assert_success(&errors);
+        assert_eq!(json(&errors)["dialect"], dialect);
+    }
+}

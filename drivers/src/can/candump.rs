@@ -77,8 +77,9 @@ impl LogTimestamp {
     }
 }
 
-impl fmt::Display for LogTimestamp {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+impl LogTimestamp {
+    /// The text `(secs.fraction)` into `buf`, returned as the written tail of it.
+    fn text<'b>(&self, buf: &'b mut [u8; 40]) -> &'b str {
         // can-utils: "(%010llu.%06llu)" or "(%010llu.%09llu)". Digits written by hand into one
         // buffer: a decoder prints one per line, and `write!` with padding costs several calls.
         let (fraction, digits) = if self.nine_digits {
@@ -86,7 +87,6 @@ impl fmt::Display for LogTimestamp {
         } else {
             (u64::from(self.nanos / 1000), 6)
         };
-        let mut buf = [0u8; 40];
         let mut end = buf.len();
         end -= 1;
         buf[end] = b')';
@@ -102,24 +102,39 @@ impl fmt::Display for LogTimestamp {
             end -= 1;
             buf[end] = if width == 10 { b'(' } else { b'.' };
         }
-        // Only ASCII digits and punctuation were written.
-        f.write_str(std::str::from_utf8(&buf[end..]).map_err(|_| fmt::Error)?)
+        // Only ASCII digits and punctuation were written (a u64 has at most 20 digits).
+        std::str::from_utf8(buf.get(end..).unwrap_or(&[])).unwrap_or("")
+    }
+
+    /// Append the text `(secs.fraction)` to `out` (what `Display` writes, without the
+    /// formatting machinery).
+    pub fn push_to(&self, out: &mut String) {
+        out.push_str(self.text(&mut [0u8; 40]));
     }
 }
 
-/// Write `bytes` as upper-case hex with one `write_str` (a record's data is at most 64 bytes).
-fn write_hex(f: &mut fmt::Formatter<'_>, bytes: &[u8]) -> fmt::Result {
-    const DIGITS: &[u8; 16] = b"0123456789ABCDEF";
-    let mut buf = [0u8; 128];
-    for chunk in bytes.chunks(buf.len() / 2) {
-        for (i, b) in chunk.iter().enumerate() {
-            buf[2 * i] = DIGITS[usize::from(b >> 4)];
-            buf[2 * i + 1] = DIGITS[usize::from(b & 0xF)];
-        }
-        // Only hex digits were written.
-        f.write_str(std::str::from_utf8(&buf[..2 * chunk.len()]).map_err(|_| fmt::Error)?)?;
+impl fmt::Display for LogTimestamp {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.text(&mut [0u8; 40]))
     }
-    Ok(())
+}
+
+/// Append `bytes` as upper-case hex.
+fn push_hex(out: &mut String, bytes: &[u8]) {
+    const DIGITS: &[u8; 16] = b"0123456789ABCDEF";
+    out.reserve(bytes.len() * 2);
+    for b in bytes {
+        out.push(char::from(DIGITS[usize::from(b >> 4)]));
+        out.push(char::from(DIGITS[usize::from(b & 0xF)]));
+    }
+}
+
+/// Append the `width` low hex digits of `value`, upper case (ids and DLCs).
+fn push_hex_digits(out: &mut String, value: u32, width: u32) {
+    const DIGITS: &[u8; 16] = b"0123456789ABCDEF";
+    for i in (0..width).rev() {
+        out.push(char::from(DIGITS[((value >> (4 * i)) & 0xF) as usize]));
+    }
 }
 
 /// Which way a frame went, the trailing ` R`/` T` field of `candump -x`.
@@ -213,6 +228,70 @@ pub struct LogRecord {
     pub frame: LogFrame,
     /// The `candump -x` direction, when the line has one.
     pub direction: Option<Direction>,
+}
+
+impl LogRecord {
+    /// The record as a [`LogRecordRef`] borrowing its interface name.
+    pub fn borrowed(&self) -> LogRecordRef<'_> {
+        LogRecordRef {
+            timestamp: self.timestamp,
+            iface: &self.iface,
+            frame: self.frame,
+            direction: self.direction,
+        }
+    }
+}
+
+/// One line of a candump log with its interface name borrowed (from the line it was parsed from,
+/// or from the caller): what [`LogReader::next_record`] and [`parse_line_ref`] give without
+/// allocating.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct LogRecordRef<'a> {
+    /// When the frame was received.
+    pub timestamp: LogTimestamp,
+    /// The interface it was received on.
+    pub iface: &'a str,
+    /// The frame.
+    pub frame: LogFrame,
+    /// The `candump -x` direction, when the line has one.
+    pub direction: Option<Direction>,
+}
+
+impl LogRecordRef<'_> {
+    /// An owned copy (allocates the interface name).
+    pub fn to_record(&self) -> LogRecord {
+        LogRecord {
+            timestamp: self.timestamp,
+            iface: self.iface.to_owned(),
+            frame: self.frame,
+            direction: self.direction,
+        }
+    }
+
+    /// Append the line as candump writes it for a single interface (no padding, no newline):
+    /// what `Display` writes, without the formatting machinery.
+    pub fn push_to(&self, out: &mut String) {
+        self.push_padded(out, 0);
+    }
+
+    /// [`push_to`](Self::push_to) with the interface name right-justified to `width` (`%*s`).
+    fn push_padded(&self, out: &mut String, width: usize) {
+        self.timestamp.push_to(out);
+        out.push(' ');
+        if width > 0 {
+            for _ in self.iface.chars().count()..width {
+                out.push(' ');
+            }
+        }
+        out.push_str(self.iface);
+        out.push(' ');
+        self.frame.push_to(out);
+        match self.direction {
+            Some(Direction::Received) => out.push_str(" R"),
+            Some(Direction::Transmitted) => out.push_str(" T"),
+            None => {}
+        }
+    }
 }
 
 /// What is wrong with one line.
@@ -337,11 +416,19 @@ pub fn parse_frame(s: &str) -> Result<LogFrame, LineError> {
     };
     let (id_text, rest) = s.split_at(hash);
     let rest = rest.get(1..).unwrap_or("");
-    if !id_text.bytes().all(|c| hex_nibble(c).is_some()) {
+    // By hand (one per line in a decoder): hex digits only, at least one, within 32 bits.
+    let mut id_value: u32 = 0;
+    for c in id_text.bytes() {
+        let digit = hex_nibble(c).map(u32::from);
+        let next = digit.and_then(|d| id_value.checked_mul(16).map(|v| v | d));
+        let Some(next) = next else {
+            return Err(LineError::BadId(id_text.to_owned(), "hex number"));
+        };
+        id_value = next;
+    }
+    if id_text.is_empty() {
         return Err(LineError::BadId(id_text.to_owned(), "hex number"));
     }
-    let id_value = u32::from_str_radix(id_text, 16)
-        .map_err(|_| LineError::BadId(id_text.to_owned(), "hex number"))?;
     let id: Option<Id> = match id_text.len() {
         3 => Some(Id::Standard(
             StandardId::new(id_value as u16)
@@ -467,15 +554,41 @@ fn parse_timestamp(tok: &str) -> Result<LogTimestamp, LineError> {
     }
 }
 
+/// The white-space separated fields of a line (what `split_ascii_whitespace` gives, by bytes).
+struct Fields<'a> {
+    rest: &'a str,
+}
+
+impl<'a> Iterator for Fields<'a> {
+    type Item = &'a str;
+
+    fn next(&mut self) -> Option<&'a str> {
+        let bytes = self.rest.as_bytes();
+        let start = bytes.iter().position(|c| !c.is_ascii_whitespace())?;
+        let len = bytes
+            .get(start..)
+            .and_then(|b| b.iter().position(|c| c.is_ascii_whitespace()))
+            .unwrap_or(bytes.len() - start);
+        // ASCII white space is a char boundary on either side.
+        let field = self.rest.get(start..start + len)?;
+        self.rest = self.rest.get(start + len..).unwrap_or("");
+        Some(field)
+    }
+}
+
 /// Parse one candump line (without the newline).
 pub fn parse_line(line: &str) -> Result<LogRecord, LineError> {
-    let mut fields = line.split_ascii_whitespace();
+    parse_line_ref(line).map(|r| r.to_record())
+}
+
+/// Parse one candump line (without the newline), the interface name borrowed from it.
+pub fn parse_line_ref(line: &str) -> Result<LogRecordRef<'_>, LineError> {
+    let mut fields = Fields { rest: line };
     let timestamp = parse_timestamp(fields.next().unwrap_or(""))?;
     // let-else, not `ok_or`: an error value built (and dropped) per good line shows in a decoder.
     let Some(iface) = fields.next() else {
         return Err(LineError::MissingInterface);
     };
-    let iface = iface.to_owned();
     let Some(frame) = fields.next() else {
         return Err(LineError::MissingFrame);
     };
@@ -489,7 +602,7 @@ pub fn parse_line(line: &str) -> Result<LogRecord, LineError> {
     if let Some(extra) = fields.next() {
         return Err(LineError::Trailing(extra.to_owned()));
     }
-    Ok(LogRecord {
+    Ok(LogRecordRef {
         timestamp,
         iface,
         frame,
@@ -497,62 +610,80 @@ pub fn parse_line(line: &str) -> Result<LogRecord, LineError> {
     })
 }
 
-impl fmt::Display for LogFrame {
-    /// The cansend/candump spelling: `123#DEADBEEF`, `12345678#R2`, `20000004#...`, `123##1AA`.
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        fn write_id(f: &mut fmt::Formatter<'_>, id: &Id) -> fmt::Result {
+impl LogFrame {
+    /// Append the cansend/candump spelling (`123#DEADBEEF`, `12345678#R2`, `20000004#...`,
+    /// `123##1AA`): what `Display` writes, without the formatting machinery.
+    pub fn push_to(&self, out: &mut String) {
+        fn push_id(out: &mut String, id: &Id) {
             match id {
-                Id::Standard(s) => write!(f, "{:03X}", s.as_raw()),
-                Id::Extended(e) => write!(f, "{:08X}", e.as_raw()),
+                Id::Standard(s) => push_hex_digits(out, u32::from(s.as_raw()), 3),
+                Id::Extended(e) => push_hex_digits(out, e.as_raw(), 8),
             }
         }
         match self {
             LogFrame::Classic { frame, len8_dlc } => {
-                write_id(f, &frame.id())?;
-                f.write_str("#")?;
+                push_id(out, &frame.id());
+                out.push('#');
                 if frame.is_remote_frame() {
-                    f.write_str("R")?;
+                    out.push('R');
                     match len8_dlc {
-                        Some(d) if frame.dlc() == 8 => write!(f, "{d:X}")?,
-                        _ if frame.dlc() > 0 => write!(f, "{:X}", frame.dlc())?,
+                        Some(d) if frame.dlc() == 8 => push_hex_digits(out, u32::from(*d), 1),
+                        _ if frame.dlc() > 0 => {
+                            push_hex_digits(out, u32::try_from(frame.dlc()).unwrap_or(0xF), 1)
+                        }
                         _ => {}
                     }
-                    return Ok(());
+                    return;
                 }
-                write_hex(f, frame.data())?;
+                push_hex(out, frame.data());
                 if let Some(d) = len8_dlc.filter(|_| frame.dlc() == 8) {
-                    write!(f, "_{d:X}")?;
+                    out.push('_');
+                    push_hex_digits(out, u32::from(d), 1);
                 }
-                Ok(())
             }
             LogFrame::Error { frame, len } => {
-                write!(f, "{:08X}#", frame.can_id())?;
-                write_hex(
-                    f,
+                push_hex_digits(out, frame.can_id(), 8);
+                out.push('#');
+                push_hex(
+                    out,
                     frame
                         .data()
                         .get(..usize::from(*len))
                         .unwrap_or(frame.data()),
-                )
+                );
             }
             LogFrame::Fd(fd) => {
-                write_id(f, &fd.id())?;
-                write!(f, "##{:X}", fd.flags())?;
-                write_hex(f, fd.data())
+                push_id(out, &fd.id());
+                out.push_str("##");
+                push_hex_digits(out, u32::from(fd.flags()), 1);
+                push_hex(out, fd.data());
             }
         }
+    }
+}
+
+impl fmt::Display for LogFrame {
+    /// The cansend/candump spelling: `123#DEADBEEF`, `12345678#R2`, `20000004#...`, `123##1AA`.
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let mut text = String::with_capacity(2 * CANFD_MAX_LEN + 16);
+        self.push_to(&mut text);
+        f.write_str(&text)
+    }
+}
+
+impl fmt::Display for LogRecordRef<'_> {
+    /// The line as candump writes it for a single interface (no padding).
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let mut text = String::with_capacity(2 * CANFD_MAX_LEN + 64);
+        self.push_to(&mut text);
+        f.write_str(&text)
     }
 }
 
 impl fmt::Display for LogRecord {
     /// The line as candump writes it for a single interface (no padding).
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{} {} {}", self.timestamp, self.iface, self.frame)?;
-        match self.direction {
-            Some(Direction::Received) => f.write_str(" R"),
-            Some(Direction::Transmitted) => f.write_str(" T"),
-            None => Ok(()),
-        }
+        self.borrowed().fmt(f)
     }
 }
 
@@ -569,12 +700,24 @@ fn without_line_end(mut line: &[u8]) -> &[u8] {
 
 /// Reads records line by line, streaming: it holds one line at a time (at most [`MAX_LINE_BYTES`]),
 /// whatever the size of the log. Malformed lines come out as [`LogReadError::Line`] and reading
-/// goes on.
+/// goes on. As an iterator it gives owned [`LogRecord`]s; [`next_record`](Self::next_record)
+/// gives the same records borrowed, parsed in place in the reader's buffer (no copy, no
+/// allocation per line).
 #[derive(Debug)]
 pub struct LogReader<R> {
     inner: R,
     line: usize,
     buf: Vec<u8>,
+    /// Bytes of `inner`'s buffer the last record borrowed, consumed at the next read.
+    pending: usize,
+}
+
+/// Where the line [`LogReader::next_record`] parses is.
+enum LineAt {
+    /// The first `len` bytes of the inner reader's buffer.
+    Inner { len: usize },
+    /// Copied into `buf` (it spanned two fills of the inner buffer, or is over-long).
+    Copied { total: usize },
 }
 
 impl<R: BufRead> LogReader<R> {
@@ -583,8 +726,71 @@ impl<R: BufRead> LogReader<R> {
         Self {
             inner,
             line: 0,
-            buf: Vec::new(),
+            // The most a copied line holds: it never grows after this.
+            buf: Vec::with_capacity(MAX_LINE_BYTES + 1),
+            pending: 0,
         }
+    }
+
+    /// The next record, borrowing its interface name from the reader (valid until the next
+    /// call); `None` at the end. The same records and errors as the iterator.
+    pub fn next_record(&mut self) -> Option<Result<LogRecordRef<'_>, LogReadError>> {
+        let at = loop {
+            self.inner.consume(std::mem::take(&mut self.pending));
+            let available = match self.inner.fill_buf() {
+                Ok(b) => b,
+                Err(e) if e.kind() == io::ErrorKind::Interrupted => continue,
+                Err(e) => return Some(Err(LogReadError::Io(e))),
+            };
+            let (at, blank) = match memchr_newline(available) {
+                // A whole line in the buffer: parsed where it is.
+                Some(i) if i <= MAX_LINE_BYTES => {
+                    let blank = is_blank(available.get(..i).unwrap_or(&[]));
+                    self.pending = i + 1;
+                    (LineAt::Inner { len: i }, blank)
+                }
+                _ => match self.read_line() {
+                    Ok(None) => return None,
+                    Ok(Some(total)) => (
+                        LineAt::Copied { total },
+                        total <= MAX_LINE_BYTES && is_blank(without_line_end(&self.buf)),
+                    ),
+                    Err(e) => return Some(Err(LogReadError::Io(e))),
+                },
+            };
+            self.line += 1;
+            if !blank {
+                break at;
+            }
+        };
+        let line_no = self.line;
+        let content = match at {
+            LineAt::Inner { len } => match self.inner.fill_buf() {
+                // The buffer holds the line still (nothing was consumed since the fill).
+                Ok(b) => without_line_end(b.get(..len).unwrap_or(&[])),
+                Err(e) => return Some(Err(LogReadError::Io(e))),
+            },
+            LineAt::Copied { total } => {
+                if total > MAX_LINE_BYTES {
+                    return Some(Err(bad_line(
+                        line_no,
+                        &self.buf,
+                        LineError::TooLong { bytes: total },
+                    )));
+                }
+                without_line_end(&self.buf)
+            }
+        };
+        let Ok(text) = std::str::from_utf8(content) else {
+            return Some(Err(bad_line(line_no, content, LineError::NotUtf8)));
+        };
+        Some(parse_line_ref(text).map_err(|error| {
+            LogReadError::Line(LogLineError {
+                line: line_no,
+                error,
+                text: text.to_owned(),
+            })
+        }))
     }
 
     /// Read everything: the good records and the bad lines; stops at an I/O error.
@@ -623,7 +829,7 @@ impl<R: BufRead> LogReader<R> {
             if available.is_empty() {
                 return Ok((total > 0).then_some(total));
             }
-            let (used, done) = match available.iter().position(|&b| b == b'\n') {
+            let (used, done) = match memchr_newline(available) {
                 Some(i) => (i + 1, true),
                 None => (available.len(), false),
             };
@@ -638,55 +844,37 @@ impl<R: BufRead> LogReader<R> {
             total = total.saturating_add(used);
         }
     }
+}
 
-    /// A bad line quoted: its first [`QUOTED_BYTES`] bytes, then `...` when that is not all of it
-    /// (always for an over-long line, which is not held whole).
-    fn bad_line(&self, error: LineError) -> LogReadError {
-        let content = without_line_end(&self.buf);
-        let quoted = content.get(..QUOTED_BYTES).unwrap_or(content);
-        let mut text = String::from_utf8_lossy(quoted)
-            .trim_end_matches(['\n', '\r'])
-            .to_owned();
-        if content.len() > QUOTED_BYTES || matches!(error, LineError::TooLong { .. }) {
-            text.push_str("...");
-        }
-        LogReadError::Line(LogLineError {
-            line: self.line,
-            error,
-            text,
-        })
+/// The position of the first newline in `bytes`.
+fn memchr_newline(bytes: &[u8]) -> Option<usize> {
+    memchr::memchr(b'\n', bytes)
+}
+
+/// A line of nothing but white space (skipped, as candump's readers do).
+fn is_blank(line: &[u8]) -> bool {
+    line.iter().all(|c| c.is_ascii_whitespace())
+}
+
+/// A bad line quoted: its first [`QUOTED_BYTES`] bytes, then `...` when that is not all of it
+/// (always for an over-long line, which is not held whole).
+fn bad_line(line: usize, content: &[u8], error: LineError) -> LogReadError {
+    let content = without_line_end(content);
+    let quoted = content.get(..QUOTED_BYTES).unwrap_or(content);
+    let mut text = String::from_utf8_lossy(quoted)
+        .trim_end_matches(['\n', '\r'])
+        .to_owned();
+    if content.len() > QUOTED_BYTES || matches!(error, LineError::TooLong { .. }) {
+        text.push_str("...");
     }
+    LogReadError::Line(LogLineError { line, error, text })
 }
 
 impl<R: BufRead> Iterator for LogReader<R> {
     type Item = Result<LogRecord, LogReadError>;
 
     fn next(&mut self) -> Option<Self::Item> {
-        loop {
-            let total = match self.read_line() {
-                Ok(None) => return None,
-                Ok(Some(n)) => n,
-                Err(e) => return Some(Err(LogReadError::Io(e))),
-            };
-            self.line += 1;
-            let content = without_line_end(&self.buf);
-            if total > MAX_LINE_BYTES {
-                return Some(Err(self.bad_line(LineError::TooLong { bytes: total })));
-            }
-            let Ok(text) = std::str::from_utf8(content) else {
-                return Some(Err(self.bad_line(LineError::NotUtf8)));
-            };
-            if text.trim().is_empty() {
-                continue;
-            }
-            return Some(parse_line(text).map_err(|error| {
-                LogReadError::Line(LogLineError {
-                    line: self.line,
-                    error,
-                    text: text.to_owned(),
-                })
-            }));
-        }
+        self.next_record().map(|r| r.map(|rec| rec.to_record()))
     }
 }
 
@@ -696,35 +884,45 @@ impl<R: BufRead> Iterator for LogReader<R> {
 pub struct LogWriter<W> {
     out: W,
     width: usize,
+    /// The line being written (kept: no allocation per record).
+    line: String,
 }
 
 impl<W: Write> LogWriter<W> {
     /// A writer for a log of one interface (no padding).
     pub fn new(out: W) -> Self {
-        Self { out, width: 0 }
+        Self::with_width(out, 0)
     }
 
     /// A writer for a log of several interfaces: names are right-justified to the longest (`%*s`).
     pub fn with_interfaces<S: AsRef<str>>(out: W, ifaces: &[S]) -> Self {
-        let width = ifaces.iter().map(|s| s.as_ref().len()).max().unwrap_or(0);
-        Self { out, width }
+        let width = ifaces
+            .iter()
+            .map(|s| s.as_ref().chars().count())
+            .max()
+            .unwrap_or(0);
+        Self::with_width(out, width)
+    }
+
+    fn with_width(out: W, width: usize) -> Self {
+        Self {
+            out,
+            width,
+            line: String::with_capacity(256),
+        }
     }
 
     /// Write one record and a newline.
     pub fn write(&mut self, r: &LogRecord) -> io::Result<()> {
-        write!(
-            self.out,
-            "{} {:>width$} {}",
-            r.timestamp,
-            r.iface,
-            r.frame,
-            width = self.width
-        )?;
-        match r.direction {
-            Some(Direction::Received) => self.out.write_all(b" R\n"),
-            Some(Direction::Transmitted) => self.out.write_all(b" T\n"),
-            None => self.out.write_all(b"\n"),
-        }
+        self.write_ref(&r.borrowed())
+    }
+
+    /// Write one borrowed record and a newline.
+    pub fn write_ref(&mut self, r: &LogRecordRef<'_>) -> io::Result<()> {
+        self.line.clear();
+        r.push_padded(&mut self.line, self.width);
+        self.line.push('\n');
+        self.out.write_all(self.line.as_bytes())
     }
 
     /// Flush the underlying writer.
@@ -878,6 +1076,37 @@ mod tests {
         assert_eq!(good.len(), 2);
         assert_eq!(bad.iter().map(|e| e.line).collect::<Vec<_>>(), vec![2, 4]);
         assert!(bad[0].to_string().starts_with("line 2: "));
+    }
+
+    #[test]
+    fn borrowed_records_match_owned_ones_whatever_the_buffer_size() {
+        let text = "(1.000001) vcan0 001#01\n\n  \r\n(1.000002) can10 002#GG\n(1.000003)   vcan0 003#0304 T\r\n(1.000004) vcan0 7FF#R";
+        let expected: Vec<Result<LogRecord, usize>> = text
+            .lines()
+            .enumerate()
+            .filter(|(_, l)| !l.trim().is_empty())
+            .map(|(i, l)| parse_line(l.trim_end_matches('\r')).map_err(|_| i + 1))
+            .collect();
+        assert_eq!(expected.len(), 4);
+        // Buffers smaller than a line, about a line, and the whole text: lines parsed in the
+        // reader's buffer and lines that span two fills give the same records.
+        for capacity in [1, 7, 24, 30, 4096] {
+            let mut reader =
+                LogReader::new(io::BufReader::with_capacity(capacity, text.as_bytes()));
+            let mut got = Vec::new();
+            while let Some(item) = reader.next_record() {
+                got.push(match item {
+                    Ok(r) => Ok(r.to_record()),
+                    Err(LogReadError::Line(e)) => Err(e.line),
+                    Err(LogReadError::Io(e)) => panic!("{e}"),
+                });
+            }
+            assert_eq!(got, expected, "buffer of {capacity} bytes");
+        }
+        let r = parse_line_ref("(1.000003) vcan0 003#0304 T").unwrap();
+        assert_eq!(r.iface, "vcan0");
+        assert_eq!(r.to_string(), "(0000000001.000003) vcan0 003#0304 T");
+        assert_eq!(r.to_record().borrowed(), r);
     }
 
     #[test]

@@ -157,6 +157,41 @@ impl<S: AsyncRead + AsyncWrite + Unpin> AsciiOdrive<S> {
         self.dialect
     }
 
+    /// Speak `dialect` from now on (once the board's firmware version told it).
+    pub fn set_dialect(&mut self, dialect: Dialect) {
+        self.dialect = dialect;
+        self.opts = match dialect {
+            Dialect::V05 => BuildOptions::V05,
+            Dialect::V06 => BuildOptions::V06,
+        };
+    }
+
+    /// The firmware version the board reports (major, minor, revision), whatever the dialect:
+    /// the `i` lines (docs/odrive.md §7: hardware, firmware, serial), read through the serial
+    /// line, the last, so that none is left over for the next query.
+    pub async fn firmware_version(&mut self) -> Result<(u8, u8, u8), AsciiError> {
+        let mut firmware = None;
+        let info = self
+            .query(&Command::Info, "the i lines", |r| match *r {
+                Reply::Info(InfoLine::Firmware {
+                    major,
+                    minor,
+                    revision,
+                }) => {
+                    firmware = Some((major, minor, revision));
+                    None
+                }
+                Reply::Info(InfoLine::Serial(_)) => firmware,
+                _ => None,
+            })
+            .await;
+        // A board that sends no serial line after the firmware line: the version still counts.
+        match firmware {
+            Some(v) => Ok(v),
+            None => info,
+        }
+    }
+
     async fn send(&mut self, cmd: &Command<'_>) -> Result<(), AsciiError> {
         let line = cmd.to_line(&self.opts)?;
         self.io.write_all(line.as_bytes()).await?;

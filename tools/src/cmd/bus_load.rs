@@ -95,6 +95,16 @@ pub fn json_document(iface: &str, tally: &LoadTally, bitrate_bps: u32) -> serde_
     })
 }
 
+/// `--bitrate` of `bus-load` and `monitor`: the load is bits over it, so 0 is refused.
+pub fn check_bitrate(bitrate_bps: u32) -> Result<(), ToolError> {
+    if bitrate_bps == 0 {
+        return Err(ToolError::Usage(
+            "--bitrate 0: give the bus bit rate in bit/s".into(),
+        ));
+    }
+    Ok(())
+}
+
 /// Worst-case bits on the wire of one classic frame (module doc: 55 + 10 n or 80 + 10 n).
 pub fn frame_bits(frame: &CanFrame) -> u32 {
     // Remote frames carry no data field (`data()` is empty for them).
@@ -229,11 +239,7 @@ pub fn run(args: BusLoadArgs) -> Result<(), ToolError> {
             "--seconds 0: measure at least one second".into(),
         ));
     }
-    if args.bitrate_bps == 0 {
-        return Err(ToolError::Usage(
-            "--bitrate 0: give the bus bit rate in bit/s".into(),
-        ));
-    }
+    check_bitrate(args.bitrate_bps)?;
     let rt = crate::cmd::runtime()?;
     let (bus_text, filter) = iface::parse_filtered(&args.iface)?;
     let mut bus = iface::open(bus_text)?;

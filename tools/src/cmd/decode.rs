@@ -28,7 +28,7 @@ use std::path::PathBuf;
 
 use clap::Args;
 use drivebus_drivers::can::candump::{
-    Direction, LogFrame, LogLineError, LogReadError, LogReader, LogRecord,
+    Direction, LogFrame, LogLineError, LogReadError, LogReader, LogRecord, LogRecordRef,
 };
 use drivebus_protocol::odrive::can::{Codec, Field, FieldValue};
 use embedded_can::Frame as _;
@@ -82,8 +82,9 @@ impl Selection {
         })
     }
 
-    fn selects(&self, record: &LogRecord) -> bool {
-        self.iface.as_ref().is_none_or(|i| *i == record.iface) && self.filter.record(record)
+    fn selects(&self, record: &LogRecordRef<'_>) -> bool {
+        self.iface.as_ref().is_none_or(|i| i == record.iface)
+            && self.filter.log_frame(&record.frame)
     }
 }
 
@@ -112,32 +113,37 @@ pub fn run(args: DecodeArgs) -> Result<(), ToolError> {
     let mut block = LineBlock::new();
     let mut malformed = 0usize;
     let as_json = args.json;
-    let mut ready = |codec: &Codec,
-                     item: Result<LogRecord, LogLineError>|
+    // Held back while the dialect is undecided: owned records (and the malformed lines of
+    // `--json`); once it is known, each record is rendered where the reader parsed it.
+    let ready = |block: &mut LineBlock,
+                 out: &mut Stdout,
+                 codec: &Codec,
+                 item: Result<LogRecord, LogLineError>|
      -> Result<(), ToolError> {
         match item {
-            Ok(record) => block.record(&mut out, &record, codec, as_json),
-            Err(e) => {
-                let obj = json!({"schema": SCHEMA, "kind": "malformed", "line": e.line, "error": e.error.to_string(), "text": e.text});
-                block.line(&mut out, format_args!("{obj}"))
-            }
+            Ok(record) => block.record(out, &record.borrowed(), codec, as_json),
+            Err(e) => malformed_json(block, out, &e),
         }
     };
     let mut gate = DialectGate::new("drivebus decode", args.dialect);
-    for item in LogReader::new(input) {
+    let mut reader = LogReader::new(input);
+    while let Some(item) = reader.next_record() {
         match item {
             Ok(record) => {
                 if let LogFrame::Classic { frame, .. } = &record.frame {
                     gate.observe(frame);
                 }
                 if selection.selects(&record) {
-                    gate.push(Ok(record), &mut ready)?;
+                    match gate.release(&mut |c, i| ready(&mut block, &mut out, c, i))? {
+                        Some(codec) => block.record(&mut out, &record, &codec, as_json)?,
+                        None => gate.hold(Ok(record.to_record()))?,
+                    }
                 }
             }
             Err(LogReadError::Line(e)) => {
                 malformed += 1;
                 if args.json {
-                    gate.push(Err(e), &mut ready)?;
+                    gate.push(Err(e), &mut |c, i| ready(&mut block, &mut out, c, i))?;
                 } else {
                     note!("drivebus decode: {e}");
                 }
@@ -150,7 +156,7 @@ pub fn run(args: DecodeArgs) -> Result<(), ToolError> {
             }
         }
     }
-    gate.finish(&mut ready)?;
+    gate.finish(&mut |c, i| ready(&mut block, &mut out, c, i))?;
     block.hand_over(&mut out)?;
     out.flush()?;
     if malformed > 0 {
@@ -159,6 +165,16 @@ pub fn run(args: DecodeArgs) -> Result<(), ToolError> {
         )));
     }
     Ok(())
+}
+
+/// The `--json` object of a malformed line.
+fn malformed_json(
+    block: &mut LineBlock,
+    out: &mut Stdout,
+    e: &LogLineError,
+) -> Result<(), ToolError> {
+    let obj = json!({"schema": SCHEMA, "kind": "malformed", "line": e.line, "error": e.error.to_string(), "text": e.text});
+    block.line(out, format_args!("{obj}"))
 }
 
 /// Read buffer of the log.
@@ -201,7 +217,7 @@ impl LineBlock {
     pub fn record(
         &mut self,
         out: &mut Stdout,
-        record: &LogRecord,
+        record: &LogRecordRef<'_>,
         codec: &Codec,
         as_json: bool,
     ) -> Result<(), ToolError> {
@@ -347,7 +363,7 @@ enum Outcome {
     Error(Vec<String>),
 }
 
-fn classify(record: &LogRecord, codec: &Codec) -> Outcome {
+fn classify(record: &LogRecordRef<'_>, codec: &Codec) -> Outcome {
     match &record.frame {
         LogFrame::Classic { frame, .. } => match codec.decode(frame) {
             Ok(d) => {
@@ -372,7 +388,7 @@ fn classify(record: &LogRecord, codec: &Codec) -> Outcome {
 
 /// Render one record as a text line or a JSON object (docs/json/decode.md), appended to `line`
 /// (the text form allocates nothing once `line` has grown).
-pub fn render_into(line: &mut String, record: &LogRecord, codec: &Codec, as_json: bool) {
+pub fn render_into(line: &mut String, record: &LogRecordRef<'_>, codec: &Codec, as_json: bool) {
     if as_json {
         let _ = write!(
             line,
@@ -382,7 +398,8 @@ pub fn render_into(line: &mut String, record: &LogRecord, codec: &Codec, as_json
         return;
     }
     // The record as its log line, `candump -x` direction flag included, then what it is.
-    let _ = write!(line, "{record}  ");
+    record.push_to(line);
+    line.push_str("  ");
     match &record.frame {
         LogFrame::Classic { frame, .. } => match codec.decode(frame) {
             Ok(d) => {
@@ -417,7 +434,7 @@ pub fn render_into(line: &mut String, record: &LogRecord, codec: &Codec, as_json
     }
 }
 
-fn render_json(record: &LogRecord, codec: &Codec, outcome: Outcome) -> Value {
+fn render_json(record: &LogRecordRef<'_>, codec: &Codec, outcome: Outcome) -> Value {
     let mut m = Map::new();
     let ts = record.timestamp.to_string();
     let (id, extended, remote, data) = match &record.frame {
@@ -504,8 +521,36 @@ mod tests {
     fn decode_line(line: &str, json: bool) -> String {
         let rec = parse_line(line).expect("valid line");
         let mut out = String::new();
-        render_into(&mut out, &rec, &Codec::new(Dialect::V06), json);
+        render_into(&mut out, &rec.borrowed(), &Codec::new(Dialect::V06), json);
         out
+    }
+
+    #[test]
+    fn text_lines_are_rendered_without_allocating() {
+        let lines = [
+            "(1797145043.383861) vcan0 069#0000C03F00000040",
+            "(1797145043.255404) vcan0 061#0000000008000100 T",
+            "(1797145044.419657) vcan0 1ABCDEF0#0102",
+            "(1797145044.419657) vcan0 20000044#0030000000000000",
+        ];
+        let codec = Codec::new(Dialect::V05);
+        let mut out = String::with_capacity(4096);
+        let records: Vec<_> = lines
+            .iter()
+            .map(|l| drivebus_drivers::can::candump::parse_line_ref(l).expect("valid"))
+            .collect();
+        let m = drivebus_alloc_count::measure(|| {
+            for r in &records {
+                render_into(&mut out, r, &codec, false);
+                out.push('\n');
+            }
+        });
+        assert_eq!(m.allocations, 0, "{out}");
+        assert!(out.contains("node 3 Get_Encoder_Estimates"), "{out}");
+        assert!(
+            out.contains("0000000008000100 T  node 3 Heartbeat"),
+            "{out}"
+        );
     }
 
     #[test]

@@ -9,14 +9,19 @@
 //! default) nothing is printed until a frame tells the dialect (`cmd::dialect`); a dump that
 //! ends first is refused, asking for `--dialect`.
 //! `--count N` stops after N frames and `--seconds S` after S seconds without traffic, for scripts.
-//! "listening on IFACE" goes to stderr once the socket is open. Output is written per batch (the
-//! frames already pending when one arrives, at most [`MAX_BATCH`]): prompt when the bus is quiet,
-//! one write per batch instead of one per line when it is busy.
+//! "listening on IFACE" goes to stderr once the socket is open. Frames are taken per batch (the
+//! frames already pending when one arrives, at most [`MAX_BATCH`]), each rendered in place (no
+//! allocation per frame). Onto a terminal every batch is written at once; into a pipe or file
+//! the output (and `--log`) is written per 64 KiB while frames keep coming and [`FLUSH_AFTER`]
+//! after the last one (a flood costs one write per about a thousand lines, not one per batch).
 
-use std::path::PathBuf;
+use std::fs::File;
+use std::io::{BufWriter, IsTerminal};
+use std::path::{Path, PathBuf};
+use std::time::Duration;
 
 use clap::Args;
-use drivebus_drivers::can::candump::{LogFrame, LogRecord, LogTimestamp, LogWriter};
+use drivebus_drivers::can::candump::{LogFrame, LogRecord, LogRecordRef, LogTimestamp, LogWriter};
 use drivebus_drivers::can::{BusEvent, CanBus, Received};
 use drivebus_protocol::odrive::can::Codec;
 
@@ -57,8 +62,8 @@ pub struct DumpArgs {
     pub seconds: Option<f64>,
 }
 
-/// The log record of one received item.
-fn record_of(item: Received, iface: &str) -> LogRecord {
+/// The log record of one received item (the interface name borrowed: nothing allocated).
+fn record_of(item: Received, iface: &str) -> LogRecordRef<'_> {
     let frame = match item.event {
         BusEvent::Frame(frame) => LogFrame::Classic {
             frame,
@@ -66,11 +71,11 @@ fn record_of(item: Received, iface: &str) -> LogRecord {
         },
         BusEvent::Error(frame) => LogFrame::Error { frame, len: 8 },
     };
-    LogRecord {
+    LogRecordRef {
         timestamp: LogTimestamp::from_system_time(
             item.timestamp.unwrap_or_else(std::time::SystemTime::now),
         ),
-        iface: iface.to_owned(),
+        iface,
         frame,
         direction: None,
     }
@@ -91,7 +96,7 @@ pub fn run(args: DumpArgs) -> Result<(), ToolError> {
                 what: format!("creating {}", p.display()),
                 source,
             })?;
-            Some((p, LogWriter::new(std::io::BufWriter::new(f))))
+            Some((p, LogWriter::new(BufWriter::new(f))))
         }
         None => None,
     };
@@ -108,17 +113,33 @@ pub fn run(args: DumpArgs) -> Result<(), ToolError> {
     let mut gate = DialectGate::new("drivebus dump", args.dialect);
     let mut seen = 0u64;
     let mut batch = Vec::with_capacity(MAX_BATCH as usize);
+    // Onto a terminal every batch is shown at once; into a pipe or file the output is held
+    // while frames keep coming (one write per 64 KiB in a flood) and written once the bus has
+    // been quiet for FLUSH_AFTER.
+    let hold_output = !std::io::stdout().is_terminal();
+    let mut unwritten = false;
     rt.block_on(async {
-        while args.count.is_none_or(|n| seen < n) {
-            // Wait for one item, then take whatever else is already pending: one batch, one
-            // write of the log and of stdout (prompt when live, cheap when the bus is busy).
-            let first = match idle {
-                Some(d) => match tokio::time::timeout(d, bus.recv()).await {
-                    Ok(r) => r,
-                    Err(_) => break,
-                },
-                None => bus.recv().await,
-            }?;
+        'frames: while args.count.is_none_or(|n| seen < n) {
+            // Wait for one item, then take whatever else is already pending: one batch.
+            let idle_end = idle.map(|d| tokio::time::Instant::now() + d);
+            let first = loop {
+                let flush_at = unwritten.then(|| tokio::time::Instant::now() + FLUSH_AFTER);
+                let deadline = match (idle_end, flush_at) {
+                    (Some(a), Some(b)) => Some(a.min(b)),
+                    (a, b) => a.or(b),
+                };
+                let Some(deadline) = deadline else {
+                    break bus.recv().await?;
+                };
+                match tokio::time::timeout_at(deadline, bus.recv()).await {
+                    Ok(item) => break item?,
+                    Err(_) if unwritten => {
+                        write_out(&mut log, &mut block, &mut out)?;
+                        unwritten = false;
+                    }
+                    Err(_) => break 'frames,
+                }
+            };
             batch.clear();
             batch.push(first);
             let room = args.count.map_or(u64::MAX, |n| n - seen);
@@ -132,33 +153,55 @@ pub fn run(args: DumpArgs) -> Result<(), ToolError> {
                 let pass = filter.event(&item.event);
                 let record = record_of(item, &log_iface);
                 if let Some((path, w)) = log.as_mut() {
-                    w.write(&record).map_err(|source| ToolError::Io {
-                        what: format!("writing {}", path.display()),
-                        source,
-                    })?;
+                    w.write_ref(&record)
+                        .map_err(|source| log_error(path, source))?;
                 }
                 if let LogFrame::Classic { frame, .. } = &record.frame {
                     gate.observe(frame);
                 }
                 if pass {
-                    gate.push(record, &mut |c: &Codec, r: LogRecord| {
-                        block.record(&mut out, &r, c, as_json)
-                    })?;
+                    // Owned only while the dialect is undecided (held back).
+                    let held = &mut |c: &Codec, r: LogRecord| {
+                        block.record(&mut out, &r.borrowed(), c, as_json)
+                    };
+                    match gate.release(held)? {
+                        Some(codec) => block.record(&mut out, &record, &codec, as_json)?,
+                        None => gate.hold(record.to_record())?,
+                    }
                     seen += 1;
                 }
             }
-            if let Some((path, w)) = log.as_mut() {
-                w.flush().map_err(|source| ToolError::Io {
-                    what: format!("writing {}", path.display()),
-                    source,
-                })?;
+            if hold_output {
+                unwritten = true;
+            } else {
+                write_out(&mut log, &mut block, &mut out)?;
             }
-            block.hand_over(&mut out)?;
-            out.flush()?;
         }
         Ok::<(), ToolError>(())
     })?;
-    gate.finish(&mut |c: &Codec, r: LogRecord| block.record(&mut out, &r, c, as_json))?;
-    block.hand_over(&mut out)?;
+    gate.finish(&mut |c: &Codec, r: LogRecord| block.record(&mut out, &r.borrowed(), c, as_json))?;
+    write_out(&mut log, &mut block, &mut out)
+}
+
+/// How long output is held after the last frame when stdout is not a terminal.
+pub const FLUSH_AFTER: Duration = Duration::from_millis(50);
+
+fn log_error(path: &Path, source: std::io::Error) -> ToolError {
+    ToolError::Io {
+        what: format!("writing {}", path.display()),
+        source,
+    }
+}
+
+/// Write out what the log and stdout hold.
+fn write_out(
+    log: &mut Option<(&PathBuf, LogWriter<BufWriter<File>>)>,
+    block: &mut LineBlock,
+    out: &mut Stdout,
+) -> Result<(), ToolError> {
+    if let Some((path, w)) = log.as_mut() {
+        w.flush().map_err(|source| log_error(path, source))?;
+    }
+    block.hand_over(out)?;
     out.flush()
 }

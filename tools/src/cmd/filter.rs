@@ -18,7 +18,7 @@
 //! candump. A malformed element is refused, naming it and the character at fault.
 
 use drivebus_drivers::can::bus::{CAN_EFF_FLAG, raw_can_id};
-use drivebus_drivers::can::candump::{LogFrame, LogRecord};
+use drivebus_drivers::can::candump::LogFrame;
 use drivebus_drivers::can::{BusEvent, Filter};
 use drivebus_protocol::CanFrame;
 use thiserror::Error;
@@ -166,9 +166,9 @@ impl CanFilter {
         }
     }
 
-    /// Whether a log record passes (a CAN FD frame by its id, as a data frame).
-    pub fn record(&self, record: &LogRecord) -> bool {
-        match &record.frame {
+    /// Whether a log record's frame passes (a CAN FD frame by its id, as a data frame).
+    pub fn log_frame(&self, frame: &LogFrame) -> bool {
+        match frame {
             LogFrame::Classic { frame, .. } => self.frame(frame),
             LogFrame::Error { frame, .. } => self.error(frame.can_id() & !ERR_FLAG),
             LogFrame::Fd(fd) => self.ids_match(match fd.id() {

@@ -14,16 +14,13 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use clap::Args;
-use drivebus_drivers::can::{BusEvent, CanBus, IfaceBus};
 use drivebus_drivers::odrive::{MonotonicClock, OdriveBus, OdriveEvent};
-use drivebus_protocol::odrive::can::{
-    Cmd, Codec, Dialect, DialectDetector, NodeId, RequestStyle, Verdict,
-};
+use drivebus_protocol::odrive::can::Dialect;
 use serde_json::{Value, json};
 
-use crate::cmd::dialect::{DialectChoice, undecided};
+use crate::cmd::dialect::{DialectChoice, LiveDialect};
 use crate::cmd::iface;
-use crate::cmd::output::{Stdout, note};
+use crate::cmd::output::Stdout;
 use crate::error::ToolError;
 
 /// The `schema` version of the `--json` document (docs/json/scan.md).
@@ -53,78 +50,21 @@ pub struct ScanArgs {
 /// How long each 0.6 node may take to answer Get_Version.
 const VERSION_TIMEOUT: Duration = Duration::from_millis(200);
 
-/// Feed every frame pending on `watch` to the detector.
-fn drain(watch: &mut IfaceBus, detector: &mut DialectDetector) -> Result<(), ToolError> {
-    while let Some(item) = watch.try_recv()? {
-        if let BusEvent::Frame(f) = &item.event {
-            detector.observe(f);
-        }
-    }
-    Ok(())
-}
-
-/// Listen on `watch` until the detector decides or `window` ends.
-async fn detect(
-    watch: &mut IfaceBus,
-    detector: &mut DialectDetector,
-    window: Duration,
-) -> Result<Option<Dialect>, ToolError> {
-    let end = tokio::time::Instant::now() + window;
-    loop {
-        if let Verdict::Decided { dialect, .. } = detector.verdict() {
-            return Ok(Some(dialect));
-        }
-        match tokio::time::timeout_at(end, watch.recv()).await {
-            Ok(item) => {
-                if let BusEvent::Frame(f) = &item?.event {
-                    detector.observe(f);
-                }
-            }
-            Err(_) => return Ok(None),
-        }
-    }
-}
-
 /// Run `drivebus scan`.
 pub fn run(args: ScanArgs) -> Result<(), ToolError> {
     let window = Duration::from_millis(args.window_ms);
     let rt = crate::cmd::runtime()?;
     rt.block_on(async move {
-        let mut watch = iface::open(&args.iface)?;
-        let mut detector = DialectDetector::new();
-        // Whatever the dialect: 0.6 drives answer it, so a 0.6 bus scanned as 0.5 is told.
-        let query = Codec::new(Dialect::V06)
-            .encode_request(NodeId::BROADCAST, Cmd::Address, RequestStyle::Remote)
-            .map_err(|e| ToolError::Failed(format!("the Address query: {e}")))?;
-        watch.try_send(&query)?;
-        let (dialect, reason) = match args.dialect {
-            DialectChoice::Given(d) => (d, "given".to_owned()),
-            DialectChoice::Auto => match detect(&mut watch, &mut detector, window).await? {
-                Some(d) => {
-                    let why = detector.verdict().to_string();
-                    note!("drivebus scan: {why}");
-                    (d, why)
-                }
-                None => return Err(undecided(&detector.verdict())),
-            },
-        };
+        // The Address query goes out whatever the dialect: 0.6 drives answer it, so a 0.6 bus
+        // scanned as 0.5 is told.
+        let mut live = LiveDialect::open("drivebus scan", &args.iface)?;
+        let (dialect, reason) = live.decide(args.dialect, window).await?;
         let bus = iface::open(&args.iface)?;
         let mut od = OdriveBus::new(bus, dialect, Arc::new(MonotonicClock::new()));
         let found = od
-            .discover_async(
-                window,
-                (dialect == Dialect::V06).then_some(VERSION_TIMEOUT),
-            )
+            .discover_async(window, (dialect == Dialect::V06).then_some(VERSION_TIMEOUT))
             .await?;
-        drain(&mut watch, &mut detector)?;
-        let mut warnings = Vec::new();
-        if let Some((count, (at, clue))) = detector.against(dialect) {
-            let w = format!(
-                "scanning as {dialect} but frame {at} is one only the other dialect sends: {clue} ({count} in all; check --dialect)"
-            );
-            note!("drivebus scan: warning: {w}");
-            warnings.push(w);
-        }
+        let warnings: Vec<String> = live.check("scanning as", dialect)?.into_iter().collect();
         let conflicts: Vec<(u8, u64, u64)> = od
             .take_events()
             .into_iter()

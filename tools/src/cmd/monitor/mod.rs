@@ -17,12 +17,15 @@ use std::time::Duration;
 
 use clap::Args;
 use drivebus_drivers::can::CanBus;
-use drivebus_protocol::odrive::can::{Cmd, Codec, Dialect, NodeId, RequestStyle};
+use drivebus_protocol::odrive::can::{Cmd, Codec, NodeId, RequestStyle};
 
 pub use dashboard::{Dashboard, SignalKind};
 pub use run_view::RunView;
 
+use crate::cmd::bus_load::check_bitrate;
+use crate::cmd::dialect::{DialectChoice, LiveDialect};
 use crate::cmd::iface;
+use crate::cmd::output::note;
 use crate::error::ToolError;
 use bus_view::BusWatch;
 use terminal::LiveTerminal;
@@ -39,9 +42,13 @@ pub struct MonitorArgs {
     /// CAN bus to watch: can0, vcan0 or socketcand://HOST:PORT/CHANNEL.
     #[arg(long)]
     pub iface: String,
-    /// Firmware dialect the frames are decoded in: 0.5 or 0.6.
-    #[arg(long, default_value = "0.6")]
-    pub dialect: Dialect,
+    /// Firmware dialect the frames are decoded in: auto (decided from the traffic before the
+    /// view opens, within --window-ms), 0.5 or 0.6 (checked against the traffic).
+    #[arg(long, default_value = "auto", value_name = "auto|0.5|0.6")]
+    pub dialect: DialectChoice,
+    /// How long `--dialect auto` listens for a frame that tells the dialect, ms.
+    #[arg(long, default_value_t = 2000)]
+    pub window_ms: u64,
     /// The signal plotted first (the keys change it).
     #[arg(long, value_enum, default_value_t = SignalKind::Velocity)]
     pub signal: SignalKind,
@@ -71,16 +78,20 @@ pub fn run(args: MonitorArgs) -> Result<(), ToolError> {
             args.window_s
         )));
     }
-    if args.bitrate_bps == 0 {
-        return Err(ToolError::Usage(
-            "--bitrate 0: give the bus bit rate in bit/s".into(),
-        ));
-    }
+    check_bitrate(args.bitrate_bps)?;
     let rt = crate::cmd::runtime()?;
     terminal::require_terminal()?;
+    // Decided (or refused) on the normal screen, before the view takes the terminal.
+    let (mut live, dialect) = rt.block_on(async {
+        let mut live = LiveDialect::open("drivebus monitor", &args.iface)?;
+        let (dialect, _) = live
+            .decide(args.dialect, Duration::from_millis(args.window_ms))
+            .await?;
+        Ok::<_, ToolError>((live, dialect))
+    })?;
     let mut bus = iface::open(&args.iface)?;
     let mut view = Dashboard::new(
-        format!("drivebus monitor  {}  ODrive {}", args.iface, args.dialect),
+        format!("drivebus monitor  {}  ODrive {dialect}", args.iface),
         args.signal,
         &[
             (SignalKind::Velocity, "rev/s"),
@@ -90,10 +101,11 @@ pub fn run(args: MonitorArgs) -> Result<(), ToolError> {
     );
     view.window_s = args.window_s;
     let mut term = LiveTerminal::open()?;
-    let codec = Codec::new(args.dialect);
-    rt.block_on(async {
+    let codec = Codec::new(dialect);
+    let mut warning = None;
+    let shown = rt.block_on(async {
         let start = tokio::time::Instant::now();
-        let mut watch = BusWatch::new(args.dialect, args.bitrate_bps, 0.0);
+        let mut watch = BusWatch::new(dialect, args.bitrate_bps, 0.0);
         let request_every =
             (args.request_hz > 0.0).then(|| Duration::from_secs_f64(1.0 / args.request_hz));
         let mut next_request = start;
@@ -120,10 +132,22 @@ pub fn run(args: MonitorArgs) -> Result<(), ToolError> {
                 }
             }
             watch.update(start.elapsed().as_secs_f64(), &mut view);
+            if warning.is_none() {
+                warning = live.contradicted("decoding as", dialect)?;
+            }
+            if let Some(w) = &warning {
+                view.summary = format!("WARNING: {w}  |  {}", view.summary);
+            }
             term.draw(&view)?;
             if term.keys(&mut view)? {
                 return Ok(());
             }
         }
-    })
+    });
+    // On the normal screen again: the warning the view showed stays in the terminal.
+    drop(term);
+    if let Some(w) = warning {
+        note!("drivebus monitor: warning: {w}");
+    }
+    shown
 }

@@ -3,15 +3,17 @@
 use std::path::Path;
 use std::time::Duration;
 
-use drivebus_drivers::odrive::AsciiOdrive;
 use drivebus_drivers::odrive::ascii::ODRIVE_FRAMING;
 use drivebus_drivers::odrive::config::AsciiConfig;
+use drivebus_drivers::odrive::{AsciiError, AsciiOdrive};
 use drivebus_drivers::serial::open_port;
 use drivebus_protocol::odrive::can::{AxisState, Dialect};
 use serde_json::json;
 
 use super::report::{Report, ascii_error};
 use super::{OdriveAction, OdriveArgs, finite, parse_state};
+use crate::cmd::dialect::DialectChoice;
+use crate::cmd::output::note;
 use crate::error::ToolError;
 
 fn state_name(raw: i64) -> String {
@@ -19,6 +21,28 @@ fn state_name(raw: i64) -> String {
         .ok()
         .and_then(|r| AxisState::try_from(r).ok())
         .map_or(format!("state {raw}"), |s| s.name().to_owned())
+}
+
+/// The dialect of the firmware version the board reports, and the evidence; a board that does
+/// not say, or says another generation, asks for `--dialect` (exit 2).
+async fn dialect_of_board<S>(od: &mut AsciiOdrive<S>) -> Result<(Dialect, String), ToolError>
+where
+    S: tokio::io::AsyncRead + tokio::io::AsyncWrite + Unpin,
+{
+    let ask = "give --dialect 0.5 or --dialect 0.6";
+    let (major, minor, revision) = od.firmware_version().await.map_err(|e| match e {
+        AsciiError::Device { .. } | AsciiError::BadReply { .. } => ToolError::Usage(format!(
+            "cannot tell the ODrive dialect: the board does not report its firmware version ({e}); {ask}"
+        )),
+        other => ascii_error(other),
+    })?;
+    let version = format!("{major}.{minor}.{revision}");
+    let dialect = version.parse::<Dialect>().map_err(|_| {
+        ToolError::Usage(format!(
+            "cannot tell the ODrive dialect: the board reports firmware {version}, neither 0.5 nor 0.6; {ask}"
+        ))
+    })?;
+    Ok((dialect, format!("it reports firmware {version} (`i`)")))
 }
 
 /// Run one action on `--axis` of the board on `path`.
@@ -35,8 +59,17 @@ pub async fn run(
         ));
     }
     let port = open_port(path, &ODRIVE_FRAMING)?;
-    let mut od = AsciiOdrive::new(port.stream, args.dialect);
+    let mut od = AsciiOdrive::new(port.stream, Dialect::V05);
     od.set_reply_timeout(timeout);
+    let dialect = match args.dialect {
+        DialectChoice::Given(d) => d,
+        DialectChoice::Auto => {
+            let (d, why) = dialect_of_board(&mut od).await?;
+            note!("drivebus odrive: dialect {d}, decided by the board: {why}");
+            d
+        }
+    };
+    od.set_dialect(dialect);
     let axis = args.axis;
     let who = format!("axis{axis}");
     let e = ascii_error;
@@ -72,7 +105,7 @@ pub async fn run(
                     ),
                     format!("  bus {vbus:.2} V"),
                 ],
-                json!({"target": who, "axis": axis, "dialect": args.dialect.to_string(),
+                json!({"target": who, "axis": axis, "dialect": dialect.to_string(),
                        "state": state_name(state), "error_names": errors,
                        "has_error": report.has_error(),
                        "pos_turns": fb.pos_estimate_turns, "vel_turns_s": fb.vel_estimate_turns_s,
@@ -131,7 +164,7 @@ pub async fn run(
             super::errors::print(out, &who, &report)
         }
         OdriveAction::Config { action } => {
-            let board = match args.dialect {
+            let board = match dialect {
                 Dialect::V05 => "board (ASCII, 0.5)",
                 Dialect::V06 => "board (ASCII, 0.6)",
             };

@@ -3,6 +3,7 @@
 use std::sync::Arc;
 use std::time::Duration;
 
+use drivebus_drivers::can::IfaceBus;
 use drivebus_drivers::odrive::config::{CanConfig, EndpointTable};
 use drivebus_drivers::odrive::{
     AxisConfig, BusVoltageCurrent, MonotonicClock, OdriveBus, Version, read_errors_can,
@@ -12,6 +13,7 @@ use serde_json::json;
 
 use super::report::{Report, config_error};
 use super::{OdriveAction, OdriveArgs, finite, parse_state};
+use crate::cmd::dialect::LiveDialect;
 use crate::cmd::iface;
 use crate::error::ToolError;
 
@@ -36,8 +38,26 @@ pub async fn run(
     timeout: Duration,
     out: &mut Report,
 ) -> Result<(), ToolError> {
+    let mut live = LiveDialect::open("drivebus odrive", &args.iface)?;
+    let (dialect, _) = live.decide(args.dialect, timeout).await?;
     let bus = iface::open(&args.iface)?;
-    let mut od = OdriveBus::new(bus, args.dialect, Arc::new(MonotonicClock::new()));
+    let mut od = OdriveBus::new(bus, dialect, Arc::new(MonotonicClock::new()));
+    let result = act(args, dialect, &mut od, node, timeout, out).await;
+    // Whatever the action's outcome: the traffic heard meanwhile checks the dialect.
+    let checked = live.check("using", dialect);
+    result?;
+    checked.map(|_| ())
+}
+
+/// Run the action of `args` on `node` of `od` (in `dialect`).
+async fn act(
+    args: &OdriveArgs,
+    dialect: Dialect,
+    od: &mut OdriveBus<IfaceBus>,
+    node: NodeId,
+    timeout: Duration,
+    out: &mut Report,
+) -> Result<(), ToolError> {
     od.add_axis(node, AxisConfig::default())?;
     let n = node.get();
     let who = format!("node {n}");
@@ -72,7 +92,7 @@ pub async fn run(
                 hb.trajectory_done
             )];
             let mut doc = json!({
-                "target": who, "node": n, "dialect": args.dialect.to_string(),
+                "target": who, "node": n, "dialect": dialect.to_string(),
                 "state": hb.axis_state.name(),
                 "axis_error": hb.axis_error.bits(), "axis_error_names": flags,
                 "procedure_result": hb.procedure_result.map(|p| p.name()),
@@ -93,7 +113,7 @@ pub async fn run(
             ));
             doc["bus_voltage_v"] = json!(b.value.bus_voltage_v);
             doc["bus_current_a"] = json!(b.value.bus_current_a);
-            if args.dialect == Dialect::V06 {
+            if dialect == Dialect::V06 {
                 let v = od.read_async::<Version>(node, timeout).await?;
                 text.push(format!("  {}", v.value));
                 doc["version"] = json!(v.value.to_string());
@@ -111,7 +131,7 @@ pub async fn run(
         }
         OdriveAction::ClearErrors => {
             od.axis(node)?.clear_errors()?;
-            let note = if args.dialect == Dialect::V05 {
+            let note = if dialect == Dialect::V05 {
                 " (0.5: both axes of the board)"
             } else {
                 ""
@@ -157,12 +177,12 @@ pub async fn run(
             )
         }
         OdriveAction::Errors => {
-            let report = read_errors_can(&mut od, node, timeout).await?;
+            let report = read_errors_can(od, node, timeout).await?;
             super::errors::print(out, &who, &report)
         }
         OdriveAction::Config { action } => {
             let table = endpoint_table(args)?;
-            let mut acc = CanConfig::open(&mut od, node, table, timeout)
+            let mut acc = CanConfig::open(od, node, table, timeout)
                 .await
                 .map_err(config_error)?;
             super::config::run(&mut acc, &who, action, out).await

@@ -2,6 +2,13 @@
 //! over CAN (SocketCAN or socketcand, `--iface`, see `iface`) or the ASCII protocol (`--serial`),
 //! and `drivebus scan` (the nodes on a bus). Text by default, one JSON document with `--json`
 //! (docs/json/odrive.md).
+//!
+//! `--dialect auto` (the default) decides before anything is sent to the axis: over CAN from the
+//! traffic (`cmd::dialect::LiveDialect`: the answers to the 0.6 Address query, heartbeats only
+//! one dialect sends, within `--timeout-ms`), over ASCII from the firmware version the board
+//! reports (`i`); what decided is said on stderr, a bus that does not tell is refused asking for
+//! `--dialect` (exit 2). A given dialect over CAN is checked against the traffic heard while the
+//! command runs (a warning names the frame).
 
 mod ascii;
 mod can;
@@ -13,8 +20,9 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use clap::{Args, Subcommand};
-use drivebus_protocol::odrive::can::{AxisState, Dialect, NodeId};
+use drivebus_protocol::odrive::can::{AxisState, NodeId};
 
+use crate::cmd::dialect::DialectChoice;
 use crate::error::ToolError;
 use report::Report;
 
@@ -36,9 +44,16 @@ pub struct OdriveArgs {
     /// Axis number on the board (ASCII).
     #[arg(long, default_value_t = 0, global = true)]
     pub axis: u8,
-    /// Firmware dialect: 0.5 or 0.6.
-    #[arg(long, default_value = "0.6", global = true)]
-    pub dialect: Dialect,
+    /// Firmware dialect: auto (CAN: decided from the traffic, the 0.6 Address query's answers
+    /// or a heartbeat only one dialect sends; ASCII: from the firmware version the board
+    /// reports), 0.5 (v3.x) or 0.6 (Pro/S1/Micro; checked against the CAN traffic).
+    #[arg(
+        long,
+        default_value = "auto",
+        value_name = "auto|0.5|0.6",
+        global = true
+    )]
+    pub dialect: DialectChoice,
     /// Reply / confirmation timeout, ms.
     #[arg(long, default_value_t = 2000, global = true)]
     pub timeout_ms: u64,

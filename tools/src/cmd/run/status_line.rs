@@ -4,7 +4,8 @@
 
 use std::io::{IsTerminal, Write};
 
-use drivebus_runtime::forklift::runner::{RunEvent, RunSink, RunStatus};
+use drivebus_drivers::odrive::OdriveEvent;
+use drivebus_runtime::forklift::runner::{RunEvent, RunEventKind, RunSink, RunStatus};
 
 /// Prints the status and the events on stderr.
 #[derive(Debug)]
@@ -44,6 +45,12 @@ impl RunSink for StatusPrinter {
     }
 
     fn event(&mut self, event: &RunEvent) {
+        // Other nodes on a shared bus are expected chatter: debug level (`--log-level debug`),
+        // still counted in the report's `bus.driver`.
+        if let RunEventKind::Drive(OdriveEvent::UnknownNode { .. }) = &event.kind {
+            tracing::debug!("{event}");
+            return;
+        }
         let mut err = std::io::stderr().lock();
         if self.terminal && self.drawn {
             let _ = write!(err, "\r\x1b[K");

@@ -1,53 +1,20 @@
-//! `--dialect auto|0.5|0.6` of `decode`, `dump` and `scan`: the dialect decided from the traffic
-//! (`drivebus_protocol::odrive::can::DialectDetector`, whose module doc lists the clues), or
-//! given and checked against it.
-//!
-//! [`DialectGate`] holds items back until the traffic decides (auto), then hands them out in
-//! order with the codec; a given dialect hands them out at once. Either way every frame is
-//! watched: the first clue against the dialect in use is a warning on stderr naming the frame
-//! and what it shows. Input that ends undecided (or more than [`LOOKAHEAD`] items without a
-//! clue) is refused, asking for `--dialect`: guessing gives plausible, wrong fields.
+//! [`DialectGate`]: the items of a log or a dump held back until the traffic decides the
+//! dialect (auto), then handed out in order with the codec; a given dialect hands them out at
+//! once. Either way every frame is watched: the first clue against the dialect in use is a
+//! warning on stderr naming the frame and what it shows. Input that ends undecided (or more than
+//! [`LOOKAHEAD`] items without a clue) is refused, asking for `--dialect`.
 
 use std::collections::VecDeque;
-use std::str::FromStr;
 
 use drivebus_protocol::CanFrame;
-use drivebus_protocol::odrive::can::{Codec, Dialect, DialectDetector, Verdict};
+use drivebus_protocol::odrive::can::{Codec, DialectDetector, Verdict};
 
+use super::{DialectChoice, undecided};
 use crate::cmd::output::note;
 use crate::error::ToolError;
 
 /// The most items held back while the dialect is undecided.
 pub const LOOKAHEAD: usize = 100_000;
-
-/// The `--dialect` value.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum DialectChoice {
-    /// Decide from the traffic.
-    Auto,
-    /// This dialect (checked against the traffic).
-    Given(Dialect),
-}
-
-impl FromStr for DialectChoice {
-    type Err = String;
-
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        if s.eq_ignore_ascii_case("auto") {
-            return Ok(DialectChoice::Auto);
-        }
-        s.parse::<Dialect>()
-            .map(DialectChoice::Given)
-            .map_err(|e| format!("{e} (or auto, to decide from the traffic)"))
-    }
-}
-
-/// The error of input that ended before the traffic told the dialect.
-pub fn undecided(verdict: &Verdict) -> ToolError {
-    ToolError::Usage(format!(
-        "cannot tell the ODrive dialect: {verdict}; give --dialect 0.5 or --dialect 0.6"
-    ))
-}
 
 /// The dialect in use for a stream of frames, and the items waiting for it (module doc).
 pub struct DialectGate<T> {
@@ -108,19 +75,35 @@ impl<T> DialectGate<T> {
         item: T,
         ready: &mut impl FnMut(&Codec, T) -> Result<(), ToolError>,
     ) -> Result<(), ToolError> {
-        match &self.codec {
-            Some(codec) => {
-                while let Some(held) = self.pending.pop_front() {
-                    ready(codec, held)?;
-                }
-                ready(codec, item)
-            }
-            None if self.pending.len() >= LOOKAHEAD => Err(undecided(&self.detector.verdict())),
-            None => {
-                self.pending.push_back(item);
-                Ok(())
-            }
+        match self.release(ready)? {
+            Some(codec) => ready(&codec, item),
+            None => self.hold(item),
         }
+    }
+
+    /// The codec when the dialect is known, after handing out the held-back items (the caller
+    /// then passes its next item on itself, borrowed, with no owned copy); `None` while
+    /// undecided (the caller then [`hold`](Self::hold)s an owned one).
+    pub fn release(
+        &mut self,
+        ready: &mut impl FnMut(&Codec, T) -> Result<(), ToolError>,
+    ) -> Result<Option<Codec>, ToolError> {
+        let Some(codec) = self.codec else {
+            return Ok(None);
+        };
+        while let Some(held) = self.pending.pop_front() {
+            ready(&codec, held)?;
+        }
+        Ok(Some(codec))
+    }
+
+    /// Hold one item until the dialect is decided; too many items without a clue are refused.
+    pub fn hold(&mut self, item: T) -> Result<(), ToolError> {
+        if self.pending.len() >= LOOKAHEAD {
+            return Err(undecided(&self.detector.verdict()));
+        }
+        self.pending.push_back(item);
+        Ok(())
     }
 
     /// The end of the input: the held-back items out, or the undecided error.
@@ -128,13 +111,8 @@ impl<T> DialectGate<T> {
         &mut self,
         ready: &mut impl FnMut(&Codec, T) -> Result<(), ToolError>,
     ) -> Result<(), ToolError> {
-        match &self.codec {
-            Some(codec) => {
-                while let Some(held) = self.pending.pop_front() {
-                    ready(codec, held)?;
-                }
-                Ok(())
-            }
+        match self.release(ready)? {
+            Some(_) => Ok(()),
             None => Err(undecided(&self.detector.verdict())),
         }
     }
@@ -143,6 +121,7 @@ impl<T> DialectGate<T> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use drivebus_protocol::odrive::can::Dialect;
 
     fn heartbeat(node: u16, data: [u8; 8]) -> CanFrame {
         CanFrame::new_standard(node << 5 | 1, &data).unwrap()
