@@ -350,9 +350,12 @@ fn can_dialect_auto_decides_from_the_traffic_in_both_dialects_and_a_contradicted
     // 0.6: the mock answers the Address query; a given 0.5 is used and warned about.
     let (_serve6, url6, _err6) = bus_serve();
     let _sim6 = sim_odrive(&url6, &["--dialect", "0.6", "--nodes", "0", "--calibrated"]);
-    let status = drivebus_run(&[
-        "odrive", "--iface", &url6, "--node", "0", "status", "--json",
-    ]);
+    let on6 = |args: &[&str]| {
+        let mut all = vec!["odrive", "--iface", &url6, "--node", "0"];
+        all.extend_from_slice(args);
+        drivebus_run(&all)
+    };
+    let status = on6(&["status", "--json"]);
     assert_success(&status);
     assert_eq!(json(&status)["dialect"], "0.6");
     assert_eq!(json(&status)["version"], "hw 4.4.58 fw 0.6.11");
@@ -362,16 +365,7 @@ fn can_dialect_auto_decides_from_the_traffic_in_both_dialects_and_a_contradicted
         "{}",
         stderr(&status)
     );
-    let given = drivebus_run(&[
-        "odrive",
-        "--iface",
-        &url6,
-        "--node",
-        "0",
-        "--dialect",
-        "0.5",
-        "status",
-    ]);
+    let given = on6(&["--dialect", "0.5", "status"]);
     assert_success(&given);
     assert!(
         stderr(&given).contains("drivebus odrive: warning: using 0.5 but frame")
@@ -379,16 +373,7 @@ fn can_dialect_auto_decides_from_the_traffic_in_both_dialects_and_a_contradicted
         "{}",
         stderr(&given)
     );
-    let agreed = drivebus_run(&[
-        "odrive",
-        "--iface",
-        &url6,
-        "--node",
-        "0",
-        "--dialect",
-        "0.6",
-        "status",
-    ]);
+    let agreed = on6(&["--dialect", "0.6", "status"]);
     assert_success(&agreed);
     assert!(!stderr(&agreed).contains("warning"), "{}", stderr(&agreed));
 }

@@ -80,6 +80,13 @@ impl LogTimestamp {
 impl LogTimestamp {
     /// The text `(secs.fraction)` into `buf`, returned as the written tail of it.
     fn text<'b>(&self, buf: &'b mut [u8; 40]) -> &'b str {
+        let end = self.digits(buf);
+        // Only ASCII digits and punctuation were written (a u64 has at most 20 digits).
+        std::str::from_utf8(buf.get(end..).unwrap_or(&[])).unwrap_or("")
+    }
+
+    /// Write the text `(secs.fraction)` at the end of `buf`; where it starts.
+    fn digits(&self, buf: &mut [u8; 40]) -> usize {
         // can-utils: "(%010llu.%06llu)" or "(%010llu.%09llu)". Digits written by hand into one
         // buffer: a decoder prints one per line, and `write!` with padding costs several calls.
         let (fraction, digits) = if self.nine_digits {
@@ -102,14 +109,18 @@ impl LogTimestamp {
             end -= 1;
             buf[end] = if width == 10 { b'(' } else { b'.' };
         }
-        // Only ASCII digits and punctuation were written (a u64 has at most 20 digits).
-        std::str::from_utf8(buf.get(end..).unwrap_or(&[])).unwrap_or("")
+        end
     }
 
     /// Append the text `(secs.fraction)` to `out` (what `Display` writes, without the
     /// formatting machinery).
     pub fn push_to(&self, out: &mut String) {
-        out.push_str(self.text(&mut [0u8; 40]));
+        let mut buf = [0u8; 40];
+        let end = self.digits(&mut buf);
+        // ASCII digits and punctuation, pushed as they are (no UTF-8 check per record).
+        for &b in buf.get(end..).unwrap_or(&[]) {
+            out.push(char::from(b));
+        }
     }
 }
 

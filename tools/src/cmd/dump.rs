@@ -33,7 +33,7 @@ use crate::cmd::output::{Stdout, note};
 use crate::error::ToolError;
 
 /// The most frames written out together.
-pub const MAX_BATCH: u64 = 256;
+pub const MAX_BATCH: u64 = 1024;
 
 /// Arguments of `drivebus dump`.
 #[derive(Debug, Args)]
@@ -118,7 +118,7 @@ pub fn run(args: DumpArgs) -> Result<(), ToolError> {
     // been quiet for FLUSH_AFTER.
     let hold_output = !std::io::stdout().is_terminal();
     let mut unwritten = false;
-    rt.block_on(async {
+    let received = rt.block_on(async {
         'frames: while args.count.is_none_or(|n| seen < n) {
             // Wait for one item, then take whatever else is already pending: one batch.
             let idle_end = idle.map(|d| tokio::time::Instant::now() + d);
@@ -178,7 +178,12 @@ pub fn run(args: DumpArgs) -> Result<(), ToolError> {
             }
         }
         Ok::<(), ToolError>(())
-    })?;
+    });
+    if let Err(e) = received {
+        // What was received before the failure is not lost with it.
+        let _ = write_out(&mut log, &mut block, &mut out);
+        return Err(e);
+    }
     gate.finish(&mut |c: &Codec, r: LogRecord| block.record(&mut out, &r.borrowed(), c, as_json))?;
     write_out(&mut log, &mut block, &mut out)
 }
