@@ -17,9 +17,10 @@ use crate::error::ToolError;
 #[derive(Debug, Parser)]
 #[command(name = "drivebus", version, about, long_about = None)]
 struct Cli {
-    /// Log filter (tracing env-filter syntax), e.g. `info` or `drivebus=debug`.
-    #[arg(long, global = true, default_value = "warn", env = "DRIVEBUS_LOG")]
-    log_level: String,
+    /// Log filter (tracing env-filter syntax), e.g. `info` or `drivebus=debug`; else
+    /// `RUST_LOG`, else `warn` with Zenoh's session start-up at `error` (README, logging).
+    #[arg(long, global = true, env = "DRIVEBUS_LOG")]
+    log_level: Option<String>,
     #[command(subcommand)]
     command: Command,
 }
@@ -76,16 +77,25 @@ fn colour_on_stderr() -> bool {
     std::io::stderr().is_terminal() && std::env::var_os("NO_COLOR").is_none_or(|v| v.is_empty())
 }
 
+/// The log filter without `--log-level`, `DRIVEBUS_LOG` or `RUST_LOG`: warnings, except the
+/// Zenoh session's orchestrator (its start-up), which warns "Scouting delay elapsed before
+/// start conditions are met" whenever a machine starts before its router or peer is
+/// reachable: expected, and reported by drivebus itself (`fleet link down ... retrying`).
+/// Zenoh's other warnings (transport, links, config) stay.
+const DEFAULT_LOG_FILTER: &str = "warn,zenoh::net::runtime::orchestrator=error";
+
 fn main() {
     // clap prints usage errors itself (exit 2) and ignores a closed pipe while doing so.
     let cli = Cli::parse();
-    let filter = match tracing_subscriber::EnvFilter::try_new(&cli.log_level) {
+    let (what, text) = match (cli.log_level, std::env::var("RUST_LOG")) {
+        (Some(text), _) => ("--log-level", text),
+        (None, Ok(text)) if !text.is_empty() => ("RUST_LOG", text),
+        (None, _) => ("the default log filter", DEFAULT_LOG_FILTER.to_owned()),
+    };
+    let filter = match tracing_subscriber::EnvFilter::try_new(&text) {
         Ok(filter) => filter,
         Err(e) => {
-            note!(
-                "drivebus: error: --log-level {:?} is not a valid filter: {e}",
-                cli.log_level
-            );
+            note!("drivebus: error: {what} {text:?} is not a valid filter: {e}");
             std::process::exit(2);
         }
     };

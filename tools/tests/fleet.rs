@@ -545,6 +545,19 @@ fn fleet_ls_estop_all_and_teleop_over_zenoh() {
         || {},
     );
     assert_eq!(s.operator_link.lease_refused, 0);
+    // Every safety event on fb's events key (reliable), from before the e-stop.
+    let (tx, events) = mpsc::channel();
+    let _events_sub = {
+        use zenoh::Wait;
+        _client
+            .session()
+            .declare_subscriber("drivebus/default/fb/events")
+            .callback(move |s| {
+                let _ = tx.send(s.payload().to_bytes().into_owned());
+            })
+            .wait()
+            .expect("events subscriber")
+    };
     // E-stop every machine.
     let estop = cli_support::run(&[
         "fleet",
@@ -571,6 +584,34 @@ fn fleet_ls_estop_all_and_teleop_over_zenoh() {
         "fb reports the e-stop",
         |s| s.stop_reason.as_deref() == Some("estop_command"),
         || {},
+    );
+    // The e-stop's safety event arrived on the events key, as docs/fleet.md documents it.
+    let deadline = Instant::now() + BOUND;
+    let mut seen = Vec::new();
+    let event = loop {
+        let left = deadline.saturating_duration_since(Instant::now());
+        let Ok(payload) = events.recv_timeout(left) else {
+            panic!("no e-stop event on drivebus/default/fb/events within {BOUND:?}: {seen:#?}");
+        };
+        let v: serde_json::Value = serde_json::from_slice(&payload).expect("an event is JSON");
+        if v["source"] == "safety"
+            && v["text"]
+                .as_str()
+                .is_some_and(|t| t.contains("emergency stop") && t.contains("e-stop pressed"))
+        {
+            break v;
+        }
+        seen.push(v);
+    };
+    assert_eq!(event["schema"], 1, "{event}");
+    assert_eq!(event["machine"], "fb", "{event}");
+    assert!(event["t_s"].as_f64().is_some_and(|t| t > 0.0), "{event}");
+    let mut fields: Vec<&String> = event.as_object().expect("an object").keys().collect();
+    fields.sort();
+    assert_eq!(
+        fields,
+        ["machine", "schema", "source", "t_s", "text"],
+        "{event}"
     );
     a.drain();
     b.drain();
@@ -640,5 +681,113 @@ fn fleet_sim_runs_n_machines_through_its_router_with_their_vda5050_state() {
     let deadline = Instant::now() + BOUND;
     while !client.machines().expect("ls").is_empty() {
         assert!(Instant::now() < deadline, "the sim's machines outlived it");
+    }
+}
+
+#[test]
+fn a_machine_of_a_taken_id_whose_link_comes_up_later_leaves_the_fleet_and_the_first_runs_on() {
+    let _serial = serial();
+    let (port, later_port) = (free_port(), free_port());
+    let first = machine("m1", &["--zenoh-listen", &endpoint(port)]);
+    let (client, rx, _sub) = client(port);
+    let s0 = status_until(&rx, "m1", "the first m1 publishes", |_| true, || {});
+    // A second m1 joins through a port nobody listens on yet: it starts and runs locally.
+    let mut second = machine("m1", &["--zenoh-connect", &endpoint(later_port)]);
+    // A router comes up there, connected to the first: the second's link comes up.
+    let _router = SessionSettings {
+        listen: vec![endpoint(later_port)],
+        connect: vec![endpoint(port)],
+        mode: SessionMode::Router,
+        ..SessionSettings::default()
+    }
+    .open()
+    .expect("router");
+    let deadline = Instant::now() + BOUND;
+    let mut seen = Vec::new();
+    let line = loop {
+        assert!(
+            Instant::now() < deadline,
+            "the second m1 reported no conflict within {BOUND:?}: {seen:#?}"
+        );
+        if let Ok(l) = second.stderr.recv_timeout(Duration::from_millis(100)) {
+            if l.contains("already present") {
+                break l;
+            }
+            seen.push(l);
+        }
+        first.drain();
+    };
+    assert!(
+        line.contains(&format!("pid {}", first.child.0.id())),
+        "names the first: {line}"
+    );
+    assert!(line.contains("leaves the fleet"), "{line}");
+    // The second runs on locally; the fleet has one m1, the first, still running.
+    assert!(
+        second.child.0.try_wait().expect("wait").is_none(),
+        "the second m1 stopped: {:#?}",
+        second.drain()
+    );
+    let deadline = Instant::now() + BOUND;
+    while client.machines().expect("ls") != ["m1".to_owned()] {
+        assert!(
+            Instant::now() < deadline,
+            "two m1 still present after the conflict"
+        );
+        first.drain();
+        second.drain();
+    }
+    let info = client.info("m1").expect("info query").expect("info");
+    assert_eq!(info["pid"], first.child.0.id(), "{info}");
+    let s = status_until(
+        &rx,
+        "m1",
+        "the first m1 publishing on",
+        |s| s.t_s > s0.t_s + 1.0,
+        || {},
+    );
+    assert_eq!(s.stop_reason, None, "{s:#?}");
+    assert!(second.drain().iter().all(|l| !l.contains("panicked")));
+}
+
+/// Whether process `pid` has ended (gone, or a zombie nobody reaped yet).
+fn ended(pid: u32) -> bool {
+    std::fs::read_to_string(format!("/proc/{pid}/stat")).map_or(true, |stat| {
+        stat.rsplit_once(") ")
+            .is_some_and(|(_, rest)| rest.starts_with('Z') || rest.starts_with('X'))
+    })
+}
+
+#[test]
+fn killing_fleet_sim_outright_leaves_no_machine_running() {
+    let _serial = serial();
+    let port = free_port();
+    let mut sim = Killed(
+        drivebus()
+            .args(["fleet", "sim", "--machines", "1"])
+            .args(["--listen", &endpoint(port), "--loop-hz", "250"])
+            .args(["--duration", "120"])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("fleet sim"),
+    );
+    let out = lines_of(sim.0.stdout.take().expect("stdout"));
+    let line = next_line(&out, "the machine's pid");
+    let pid: u32 = line
+        .strip_prefix("machine sim-001 pid ")
+        .and_then(|p| p.trim().parse().ok())
+        .unwrap_or_else(|| panic!("no pid in {line:?}"));
+    let (_client, rx, _sub) = client(port);
+    status_until(&rx, "sim-001", "sim-001 publishes", |_| true, || {});
+    sim.0.kill().expect("SIGKILL fleet sim");
+    sim.0.wait().expect("reap fleet sim");
+    let deadline = Instant::now() + BOUND;
+    while !ended(pid) {
+        assert!(
+            Instant::now() < deadline,
+            "machine sim-001 (pid {pid}) still runs {BOUND:?} after its fleet sim was killed"
+        );
+        std::thread::yield_now();
     }
 }

@@ -3,13 +3,14 @@
 //! subscriber feeding the machine's one [`OperatorInlet`]). Everything here runs on the status
 //! thread or on Zenoh's own threads, never in the control cycle.
 
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, PoisonError};
 use std::time::Duration;
 
 use zenoh::liveliness::LivelinessToken;
 use zenoh::pubsub::{Publisher, Subscriber};
 use zenoh::qos::CongestionControl;
-use zenoh::query::Queryable;
+use zenoh::query::{QueryTarget, Queryable};
 use zenoh::{Session, Wait};
 
 use super::error::FleetError;
@@ -46,6 +47,12 @@ pub struct FleetMachine {
     info_doc: Arc<Mutex<serde_json::Value>>,
     operator: Option<Subscriber<()>>,
     header_id: u64,
+    /// Whether the machine holds its name on the fleet: it publishes and takes commands only
+    /// then (checked when the link is up: at the join, else when the link comes up).
+    on_fleet: Arc<AtomicBool>,
+    /// When it took its name (µs since the Unix epoch), the rule between two machines of the
+    /// same name that meet when a link comes up: the earlier keeps it.
+    on_fleet_since_us: Option<u64>,
 }
 
 impl std::fmt::Debug for FleetMachine {
@@ -83,20 +90,25 @@ fn present_already(session: &Session, keys: &MachineKeys) -> Result<Option<Strin
     let info = super::client::query_info(session, keys).ok().flatten();
     Ok(Some(info.map_or_else(
         || "its info did not answer".to_owned(),
-        |v| {
-            format!(
-                "pid {} on host {}, Zenoh id {}, started {}",
-                v["pid"], v["host"], v["zenoh_id"], v["started"]
-            )
-        },
+        |v| describe(&v),
     )))
+}
+
+/// A machine in words, from its info document.
+fn describe(info: &serde_json::Value) -> String {
+    format!(
+        "pid {} on host {}, Zenoh id {}, started {}",
+        info["pid"], info["host"], info["zenoh_id"], info["started"]
+    )
 }
 
 impl FleetMachine {
     /// Join `fleet` as `machine`: open the session, and when a peer is reachable within
     /// [`JOIN_WAIT`], refuse if a machine of the same name is present; then declare the
     /// presence, the publishers and the info queryable. Without a reachable peer the machine
-    /// joins anyway (it runs locally, Zenoh retries the endpoints in the background).
+    /// joins anyway (it runs locally, Zenoh retries the endpoints in the background) but is
+    /// not yet on the fleet: it publishes and takes commands once [`FleetMachine::claim`],
+    /// when the link is up, finds no machine of its name there before it.
     pub fn join(
         fleet: &str,
         machine: &str,
@@ -105,16 +117,19 @@ impl FleetMachine {
         let keys = MachineKeys::new(fleet, machine)?;
         let session = settings.open()?;
         let reachable = !settings.connect.is_empty() || settings.config_file.is_some();
-        if reachable
-            && wait_connected(&session, JOIN_WAIT)
-            && let Some(first) = present_already(&session, &keys)?
-        {
+        let checked = reachable && wait_connected(&session, JOIN_WAIT);
+        if checked && let Some(first) = present_already(&session, &keys)? {
             return Err(FleetError::Duplicate {
                 fleet: fleet.to_owned(),
                 machine: machine.to_owned(),
                 first,
             });
         }
+        // A machine that found its link holds its name from now, and so does one that only
+        // listens (the fleet comes to it; peers that do are checked by [`Self::claim`]). One
+        // whose connect endpoints nobody answered yet could not ask: it claims its name when
+        // the link comes up, and until then publishes nothing and takes no command.
+        let since_us = (checked || !reachable).then(crate::operator::unix_time_us);
         let token = session
             .liveliness()
             .declare_token(keys.presence())
@@ -144,6 +159,7 @@ impl FleetMachine {
             "pid": std::process::id(),
             "host": host_name(),
             "started": super::status::iso8601_utc(crate::operator::unix_time_us()),
+            "on_fleet_since_us": since_us,
         })));
         let info = {
             let doc = Arc::clone(&info_doc);
@@ -173,7 +189,61 @@ impl FleetMachine {
             info_doc,
             operator: None,
             header_id: 0,
+            on_fleet: Arc::new(AtomicBool::new(since_us.is_some())),
+            on_fleet_since_us: since_us,
         })
+    }
+
+    /// Whether the machine holds its name on the fleet (publishes, takes commands).
+    pub fn on_fleet(&self) -> bool {
+        self.on_fleet.load(Ordering::Relaxed)
+    }
+
+    /// With the link up, ask the fleet who else answers to this machine's name; call it when
+    /// the link comes up (a machine that joined without it, or a link back after a
+    /// partition). `Ok(None)`: the name is this machine's (it now publishes and takes
+    /// commands). `Ok(Some(first))`: another machine of the name keeps it (`first` says which:
+    /// the one that took the name earlier, or, when neither had, the lower Zenoh id); this one
+    /// must leave the fleet (drop it), and the other is never stopped or disturbed.
+    pub fn claim(&mut self) -> Result<Option<String>, FleetError> {
+        let own = self.session.zid().to_string();
+        let replies = self
+            .session
+            .get(self.keys.info())
+            .target(QueryTarget::All)
+            .timeout(QUERY_TIMEOUT)
+            .wait()
+            .map_err(|e| FleetError::Io {
+                what: "info query",
+                key: self.keys.info(),
+                reason: e.to_string(),
+            })?;
+        let mine = (self.on_fleet_since_us.unwrap_or(u64::MAX), own.clone());
+        let mut first = None;
+        while let Ok(reply) = replies.recv() {
+            let Ok(sample) = reply.result() else { continue };
+            let Ok(v) = serde_json::from_slice::<serde_json::Value>(&sample.payload().to_bytes())
+            else {
+                continue;
+            };
+            let Some(zid) = v["zenoh_id"].as_str().filter(|z| *z != own) else {
+                continue;
+            };
+            let theirs = (
+                v["on_fleet_since_us"].as_u64().unwrap_or(u64::MAX),
+                zid.to_owned(),
+            );
+            if theirs < mine && first.is_none() {
+                first = Some(describe(&v));
+            }
+        }
+        if first.is_none() && self.on_fleet_since_us.is_none() {
+            let now_us = crate::operator::unix_time_us();
+            self.on_fleet_since_us = Some(now_us);
+            self.extend_info(serde_json::json!({ "on_fleet_since_us": now_us }));
+            self.on_fleet.store(true, Ordering::Relaxed);
+        }
+        Ok(first)
     }
 
     /// The machine's keys.
@@ -211,10 +281,15 @@ impl FleetMachine {
             .derive(&self.keys.key_context())
             .ok_or_else(|| FleetError::DerivedKey(self.keys.presence()))?;
         inlet.set_fleet_key(derived);
+        let on_fleet = Arc::clone(&self.on_fleet);
         let sub = self
             .session
             .declare_subscriber(self.keys.operator())
             .callback(move |sample| {
+                if !on_fleet.load(Ordering::Relaxed) {
+                    // Not this machine's name (yet): the commands are another's.
+                    return;
+                }
                 let payload = sample.payload().to_bytes();
                 // The rate limit's source: the operator id the datagram names (bytes 6..8),
                 // read before the HMAC only to pick a bucket, which only authenticated
@@ -234,8 +309,12 @@ impl FleetMachine {
         Ok(())
     }
 
-    /// Publish `status` and its VDA 5050 view (best effort: a congested link drops them).
+    /// Publish `status` and its VDA 5050 view (best effort: a congested link drops them);
+    /// nothing while the machine is not on the fleet.
     pub fn publish_status(&mut self, status: &FleetStatus) -> Result<(), FleetError> {
+        if !self.on_fleet() {
+            return Ok(());
+        }
         let io = |what: &'static str, key: String| {
             move |e: zenoh::Error| FleetError::Io {
                 what,
@@ -256,8 +335,12 @@ impl FleetMachine {
             .map_err(io("VDA 5050 state put", self.keys.vda5050_state()))
     }
 
-    /// Publish `event` (reliably: the publisher blocks rather than drops).
+    /// Publish `event` (reliably: the publisher blocks rather than drops); nothing while the
+    /// machine is not on the fleet.
     pub fn publish_event(&self, event: &FleetEvent) -> Result<(), FleetError> {
+        if !self.on_fleet() {
+            return Ok(());
+        }
         let text = serde_json::to_string(event).unwrap_or_default();
         self.events.put(text).wait().map_err(|e| FleetError::Io {
             what: "event put",

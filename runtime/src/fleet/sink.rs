@@ -11,7 +11,8 @@ use crate::operator::{OperatorInlet, unix_time_us};
 /// The run's sink and the fleet's publishers.
 pub struct FleetSink {
     inner: Box<dyn RunSink>,
-    machine: FleetMachine,
+    /// `None` once the machine left the fleet (another of its name was there first).
+    machine: Option<FleetMachine>,
     inlet: Arc<OperatorInlet>,
     period_s: f64,
     last_at_s: Option<f64>,
@@ -30,7 +31,7 @@ impl FleetSink {
     ) -> Self {
         Self {
             inner,
-            machine,
+            machine: Some(machine),
             inlet,
             period_s: 1.0 / status_hz.max(0.01),
             last_at_s: None,
@@ -46,15 +47,49 @@ impl FleetSink {
         }
     }
 
-    fn note_link(&mut self, at_s: f64) {
-        let up = self.machine.link_up();
+    /// Follow the link: report a change, and when it comes up, claim the machine's name
+    /// (leaving the fleet when another machine of the name was there first). Whether the
+    /// machine is still on the fleet's session.
+    fn note_link(&mut self, at_s: f64) -> bool {
+        let Some(machine) = self.machine.as_mut() else {
+            return false;
+        };
+        let up = machine.link_up();
+        let came_up = up && self.link_up == Some(false);
+        if up && (came_up || !machine.on_fleet()) {
+            match machine.claim() {
+                Ok(None) => {}
+                Ok(Some(first)) => {
+                    let e = super::FleetError::Duplicate {
+                        fleet: machine.keys().fleet().to_owned(),
+                        machine: machine.keys().machine().to_owned(),
+                        first,
+                    };
+                    tracing::error!(
+                        "{e}: the fleet link came up after this machine started; it leaves the \
+                         fleet (no presence, status or commands over Zenoh) and runs locally"
+                    );
+                    // Dropping it undeclares everything and closes its session.
+                    self.machine = None;
+                    return false;
+                }
+                Err(e) => {
+                    // Asked again with the next status.
+                    self.failed(&e);
+                    return true;
+                }
+            }
+        }
+        let Some(machine) = self.machine.as_ref() else {
+            return false;
+        };
         if self.link_up == Some(up) {
-            return;
+            return true;
         }
         let first = self.link_up.is_none();
         self.link_up = Some(up);
         if first && up {
-            return;
+            return true;
         }
         let text = if up {
             "fleet link up: a peer or router is connected".to_owned()
@@ -63,7 +98,7 @@ impl FleetSink {
         };
         let event = FleetEvent {
             schema: super::STATUS_SCHEMA,
-            machine: self.machine.keys().machine().to_owned(),
+            machine: machine.keys().machine().to_owned(),
             t_s: at_s,
             source: "fleet".to_owned(),
             text,
@@ -73,9 +108,10 @@ impl FleetSink {
         } else {
             tracing::warn!(at_s, "{}", event.text);
         }
-        if let Err(e) = self.machine.publish_event(&event) {
+        if let Err(e) = machine.publish_event(&event) {
             self.failed(&e);
         }
+        true
     }
 }
 
@@ -91,8 +127,13 @@ impl RunSink for FleetSink {
             return;
         }
         self.last_at_s = Some(at_s);
-        self.note_link(at_s);
-        let keys = self.machine.keys();
+        if !self.note_link(at_s) {
+            return;
+        }
+        let Some(machine) = self.machine.as_mut() else {
+            return;
+        };
+        let keys = machine.keys();
         let doc = FleetStatus::from_run(
             keys.fleet(),
             keys.machine(),
@@ -101,15 +142,18 @@ impl RunSink for FleetSink {
             self.inlet.last_command_age_us(),
             unix_time_us(),
         );
-        if let Err(e) = self.machine.publish_status(&doc) {
+        if let Err(e) = machine.publish_status(&doc) {
             self.failed(&e);
         }
     }
 
     fn event(&mut self, event: &RunEvent) {
         self.inner.event(event);
-        let doc = FleetEvent::from_run(self.machine.keys().machine(), event);
-        if let Err(e) = self.machine.publish_event(&doc) {
+        let Some(machine) = self.machine.as_ref() else {
+            return;
+        };
+        let doc = FleetEvent::from_run(machine.keys().machine(), event);
+        if let Err(e) = machine.publish_event(&doc) {
             self.failed(&e);
         }
     }

@@ -4,6 +4,7 @@
 //! `--listen`).
 
 use std::io::Write;
+use std::os::unix::process::CommandExt;
 use std::process::{Child, Command, Stdio};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -49,6 +50,16 @@ pub struct SimArgs {
     /// 1000: many machines on a few cores need less).
     #[arg(long, default_value_t = 1000.0)]
     pub loop_hz: f64,
+    /// The machines' plant physics period, ms (`drivebus run --plant-tick-ms`).
+    #[arg(long, default_value_t = 4.0)]
+    pub plant_tick_ms: f64,
+    /// Run each machine's CAN bus monitor too (its status then measures the bus load; it
+    /// polls every millisecond, about a third of a machine's CPU).
+    #[arg(long)]
+    pub bus_monitor: bool,
+    /// Milliseconds between two machines' starts (their bring-up, not all at once).
+    #[arg(long, default_value_t = 50)]
+    pub start_interval_ms: u64,
     /// Fleet status documents per second per machine.
     #[arg(long, default_value_t = 10.0)]
     pub fleet_status_hz: f64,
@@ -72,7 +83,29 @@ fn sim_config(loop_hz: f64) -> String {
     )
 }
 
-/// The children, killed when dropped.
+/// Make the machine `cmd` starts end with this process: the kernel sends it SIGKILL when the
+/// thread that spawned it ends (PR_SET_PDEATHSIG), so a `fleet sim` killed outright (SIGKILL,
+/// a crash) leaves no machine running. A parent already gone when the child gets here (the
+/// death signal is set only after the fork) ends the child before it runs anything.
+fn end_with_parent(cmd: &mut Command) {
+    let parent = nix::unistd::getpid();
+    // SAFETY: the closure runs in the forked child before exec and calls only prctl(2) and
+    // getppid(2), which are async-signal-safe; it allocates nothing.
+    unsafe {
+        cmd.pre_exec(move || {
+            nix::sys::prctl::set_pdeathsig(nix::sys::signal::Signal::SIGKILL)
+                .map_err(std::io::Error::from)?;
+            if nix::unistd::getppid() != parent {
+                // Not exec'd: the child ends (an error without allocation).
+                return Err(nix::errno::Errno::ESRCH.into());
+            }
+            Ok(())
+        });
+    }
+}
+
+/// The children, killed when dropped (and by the kernel when this process dies:
+/// [`end_with_parent`]).
 struct Machines(Vec<Child>);
 
 impl Drop for Machines {
@@ -135,11 +168,21 @@ pub fn run(args: &SimArgs) -> Result<(), ToolError> {
             ))
             .args(["--status-hz", "1", "--fleet", &args.fleet, "--machine", &id])
             .args(["--zenoh-connect", &endpoint])
+            .arg("--plant-tick-ms")
+            .arg(format!("{}", args.plant_tick_ms))
             .arg("--fleet-status-hz")
             .arg(format!("{}", args.fleet_status_hz))
             .stdin(Stdio::null())
             .stdout(Stdio::null())
             .stderr(Stdio::null());
+        if !args.bus_monitor {
+            cmd.arg("--no-bus-monitor");
+        }
+        end_with_parent(&mut cmd);
+        if i > 1 {
+            // Pacing the starts (a bring-up each), not synchronisation.
+            std::thread::sleep(Duration::from_millis(args.start_interval_ms));
+        }
         let child = cmd.spawn().map_err(io(format!("starting machine {id}")))?;
         out.push_str(&format!("machine {id} pid {}\n", child.id()));
         machines.0.push(child);

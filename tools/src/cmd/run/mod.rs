@@ -115,6 +115,16 @@ pub struct RunArgs {
     /// `[sim] seed`).
     #[arg(long, default_value_t = drivebus_runtime::twin::experiment::EVALUATION_SEED)]
     pub seed: u64,
+    /// The simulated machine's physics period, ms (its mock boards and servos integrate on
+    /// their own fine grid whatever it is; a longer one wakes the plant less often: `drivebus
+    /// fleet sim` runs many machines on one host at 4).
+    #[arg(long, default_value_t = 1.0, conflicts_with_all = ["config", "sim_time", "twin"])]
+    pub plant_tick_ms: f64,
+    /// Run the simulated machine without its CAN bus monitor (the status's bus load is then
+    /// not measured): the monitor polls its socket every millisecond, a third of a simulated
+    /// machine's CPU (`drivebus fleet sim` runs its machines without it unless asked).
+    #[arg(long, conflicts_with_all = ["config", "sim_time", "twin"])]
+    pub no_bus_monitor: bool,
     /// The fleet: the machine on a Zenoh session (docs/fleet.md).
     #[command(flatten)]
     pub fleet: fleet::FleetArgs,

@@ -110,7 +110,18 @@ pub fn run_sim(args: &RunArgs, duration_s: Option<f64>) -> Result<(), ToolError>
             ),
         ),
     };
-    let (plant, devices) = plant::start(&config, bus, SimFaults::default()).map_err(failed)?;
+    let tick = plant::PlantOptions {
+        physics_tick: std::time::Duration::try_from_secs_f64(args.plant_tick_ms / 1000.0).map_err(
+            |_| {
+                ToolError::Usage(format!(
+                    "--plant-tick-ms must be a duration, got {}",
+                    args.plant_tick_ms
+                ))
+            },
+        )?,
+    };
+    let (plant, devices) =
+        plant::start_with(&config, bus, SimFaults::default(), tick).map_err(failed)?;
     let pty = devices.line.port.display().to_string();
     let wheels = |bus_name: &str| {
         format!(
@@ -135,7 +146,10 @@ pub fn run_sim(args: &RunArgs, duration_s: Option<f64>) -> Result<(), ToolError>
         (header, AnyRunner::Ascii(Box::new(runner)))
     } else {
         let header = wheels(&bus_name);
-        let devices = Devices::from_plant(devices, &config);
+        let mut devices = Devices::from_plant(devices, &config);
+        if args.no_bus_monitor {
+            devices.monitor = None;
+        }
         let runner = start(&header, &config, devices, options)?;
         (header, AnyRunner::Can(Box::new(runner)))
     };
