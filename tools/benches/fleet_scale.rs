@@ -4,8 +4,11 @@
 //! publish to the machine's mailbox (p50/p99, from the machines' own `command_age_us`), CPU and
 //! memory per machine; then the latency of one machine's commands over Zenoh against UDP.
 //!
-//! `cargo bench -p drivebus-tools --bench fleet_scale` (env `FLEET_SIZES=1,20,100`,
-//! `FLEET_LOOP_HZ`, `FLEET_WINDOW_S`). Prints; asserts nothing about speed.
+//! `cargo bench -p drivebus-tools --bench fleet_scale [-- --sizes 1,20,100 --window-s 20
+//! --loop-hz 250]` (or env `FLEET_SIZES`, `FLEET_WINDOW_S`, `FLEET_LOOP_HZ`; `--sizes none`
+//! for the latency comparison alone). The machines are `drivebus fleet sim`'s: a 4 ms plant
+//! tick and no bus monitor (what a machine costs, README). Every figure is printed with the
+//! host's load average. Prints; asserts nothing about speed.
 
 use std::collections::HashMap;
 use std::io::{BufRead, BufReader};
@@ -75,6 +78,24 @@ fn rss_mib(pid: u32) -> f64 {
         .map_or(0.0, |kb| kb / 1024.0)
 }
 
+/// The host's load averages (1, 5, 15 min), as /proc/loadavg says them.
+fn load_average() -> String {
+    std::fs::read_to_string("/proc/loadavg")
+        .map(|l| l.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
+        .unwrap_or_else(|_| "?".to_owned())
+}
+
+/// The value after `flag` on the command line (`cargo bench ... -- --sizes 1,20`), else
+/// `default`.
+fn arg_or<T: std::str::FromStr>(flag: &str, default: T) -> T {
+    let args: Vec<String> = std::env::args().collect();
+    args.iter()
+        .position(|a| a == flag)
+        .and_then(|i| args.get(i + 1))
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
+}
+
 fn quantile(v: &mut [f64], q: f64) -> f64 {
     if v.is_empty() {
         return f64::NAN;
@@ -88,6 +109,8 @@ struct Seen {
     statuses: HashMap<String, u64>,
     accepted: HashMap<String, u64>,
     ages_us: Vec<f64>,
+    /// The bytes of the status documents (as JSON again: the machines' own encoding).
+    status_bytes: u64,
 }
 
 fn client(endpoint: &str) -> FleetClient {
@@ -107,6 +130,7 @@ fn watch(client: &FleetClient, seen: &Arc<Mutex<Seen>>) -> drivebus_runtime::fle
             if let StatusSample::Status(s) = s {
                 let mut seen = seen.lock().unwrap_or_else(PoisonError::into_inner);
                 *seen.statuses.entry(s.machine.clone()).or_default() += 1;
+                seen.status_bytes += serde_json::to_string(&*s).map_or(0, |t| t.len() as u64);
                 let before = seen
                     .accepted
                     .insert(s.machine.clone(), s.operator_link.accepted);
@@ -163,8 +187,9 @@ fn scale(n: u32, loop_hz: f64, window_s: f64) {
     let client = client(&endpoint);
     let seen = Arc::new(Mutex::new(Seen::default()));
     let _sub = watch(&client, &seen);
-    // Every machine up (bring-up of N machines on shared cores takes a while).
-    let deadline = Instant::now() + Duration::from_secs(60 + 3 * u64::from(n));
+    // Every machine up (fleet sim starts one every 50 ms; each brings up its drives).
+    let started = Instant::now();
+    let deadline = started + Duration::from_secs(30 + u64::from(n) / 2);
     loop {
         let up = seen
             .lock()
@@ -178,10 +203,15 @@ fn scale(n: u32, loop_hz: f64, window_s: f64) {
             let ls = Command::new(env!("CARGO_BIN_EXE_drivebus"))
                 .args(["fleet", "ls", "--zenoh", &endpoint])
                 .output();
-            panic!("only {up} of {n} machines published on {endpoint}; fleet ls: {ls:?}");
+            panic!(
+                "only {up} of {n} machines published on {endpoint} within {:?} (load {}); fleet ls: {ls:?}",
+                deadline - started,
+                load_average()
+            );
         }
         std::thread::sleep(Duration::from_millis(200));
     }
+    let up_s = started.elapsed().as_secs_f64();
     let key = LinkKey::from_hex(DEMO_KEY, "demo").expect("key");
     let mut commanders: Vec<_> = (1..=n)
         .map(|i| {
@@ -191,7 +221,9 @@ fn scale(n: u32, loop_hz: f64, window_s: f64) {
         })
         .collect();
     *seen.lock().unwrap_or_else(PoisonError::into_inner) = Seen::default();
-    let cpu0: f64 = pids.iter().map(|&p| cpu_s(p)).sum::<f64>() + cpu_s(sim.0.id());
+    let load0 = load_average();
+    let machines_cpu0: f64 = pids.iter().map(|&p| cpu_s(p)).sum();
+    let router_cpu0 = cpu_s(sim.0.id());
     let t0 = Instant::now();
     let period = Duration::from_secs_f64(1.0 / COMMAND_HZ);
     let mut next = t0;
@@ -203,22 +235,28 @@ fn scale(n: u32, loop_hz: f64, window_s: f64) {
         std::thread::sleep(next.saturating_duration_since(Instant::now()));
     }
     let elapsed_s = t0.elapsed().as_secs_f64();
-    let cpu1: f64 = pids.iter().map(|&p| cpu_s(p)).sum::<f64>() + cpu_s(sim.0.id());
+    let machines_cpu1: f64 = pids.iter().map(|&p| cpu_s(p)).sum();
+    let router_cpu1 = cpu_s(sim.0.id());
     let rss: f64 = pids.iter().map(|&p| rss_mib(p)).sum();
     let mut seen = std::mem::take(&mut *seen.lock().unwrap_or_else(PoisonError::into_inner));
     let delivered: u64 = seen.statuses.values().sum();
     let expected = f64::from(n) * 10.0 * elapsed_s;
     println!(
-        "fleet N={n:>3} (loop {loop_hz} Hz, window {elapsed_s:.1} s): status {:.0}/s delivered of {:.0}/s expected ({:.1} %), \
-         command publish->mailbox p50 {:.0} us p99 {:.0} us ({} samples), CPU {:.1} % of a core per machine, RSS {:.1} MiB per machine",
+        "fleet N={n:>3} (loop {loop_hz} Hz, all up {up_s:.1} s after the start, window {elapsed_s:.1} s, load average {load0} at its start, {} at its end): \
+         status {:.0}/s delivered of {:.0}/s expected ({:.1} %), \
+         command publish->mailbox p50 {:.0} us p99 {:.0} us ({} samples), CPU {:.2} % of a core per machine, \
+         RSS {:.1} MiB per machine; the router (fleet sim) {:.1} % of a core; a status {:.0} bytes",
+        load_average(),
         delivered as f64 / elapsed_s,
         expected / elapsed_s,
         delivered as f64 / expected * 100.0,
         quantile(&mut seen.ages_us, 0.5),
         quantile(&mut seen.ages_us, 0.99),
         seen.ages_us.len(),
-        (cpu1 - cpu0) / elapsed_s / f64::from(n) * 100.0,
+        (machines_cpu1 - machines_cpu0) / elapsed_s / f64::from(n) * 100.0,
         rss / f64::from(n),
+        (router_cpu1 - router_cpu0) / elapsed_s * 100.0,
+        seen.status_bytes as f64 / delivered.max(1) as f64,
     );
 }
 
@@ -297,10 +335,11 @@ fn zenoh_vs_udp(window_s: f64) {
             .flat_map(|(_, a)| a.iter().copied())
             .collect();
         println!(
-            "one machine, command publish->mailbox over {name:>5}: p50 {:.0} us p99 {:.0} us ({} samples)",
+            "one machine, command publish->mailbox over {name:>5}: p50 {:.0} us p99 {:.0} us ({} samples; load average {})",
             quantile(&mut all, 0.5),
             quantile(&mut all, 0.99),
-            all.len()
+            all.len(),
+            load_average()
         );
     }
 }
@@ -310,9 +349,15 @@ fn main() {
     if std::env::args().any(|a| a == "--test" || a == "--list") {
         return;
     }
-    let sizes: String = env_or("FLEET_SIZES", "1,20,100".to_owned());
-    let loop_hz: f64 = env_or("FLEET_LOOP_HZ", 250.0);
-    let window_s: f64 = env_or("FLEET_WINDOW_S", 20.0);
+    let sizes: String = arg_or("--sizes", env_or("FLEET_SIZES", "1,20,100".to_owned()));
+    let loop_hz: f64 = arg_or("--loop-hz", env_or("FLEET_LOOP_HZ", 250.0));
+    let window_s: f64 = arg_or("--window-s", env_or("FLEET_WINDOW_S", 20.0));
+    println!(
+        "fleet_scale: machines as `drivebus fleet sim` runs them (each a `drivebus run` process: \
+         its plant with a 4 ms physics tick, the runner at {loop_hz} Hz, its operator link and \
+         Zenoh session, no bus monitor), one started every 50 ms; load average {} before",
+        load_average()
+    );
     for n in sizes
         .split(',')
         .filter_map(|s| s.trim().parse::<u32>().ok())
