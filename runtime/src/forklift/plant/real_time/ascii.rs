@@ -5,9 +5,7 @@
 //! board silenced with [`super::RealTimePlant::silence_node`] answers nothing over ASCII either.
 
 use std::path::PathBuf;
-use std::sync::mpsc;
 use std::sync::{Arc, Mutex, MutexGuard};
-use std::thread::JoinHandle;
 
 use drivebus_drivers::serial::pty_pair;
 use drivebus_drivers::sim::odrive::{AsciiFaults, MockOdrive};
@@ -16,7 +14,7 @@ use tokio::sync::oneshot;
 
 use super::PlantSocket;
 use super::physics::{Shared, lock};
-use super::serial::READY_WAIT;
+use super::server_thread::{Ready, ServerThread};
 use crate::forklift::plant::PlantError;
 use crate::forklift::plant::ascii_line::{BoardSlot, board_line};
 
@@ -27,103 +25,72 @@ pub(crate) struct AsciiServer {
     pub(crate) paths: Vec<PathBuf>,
     /// Each board's ASCII faults.
     pub(crate) faults: Arc<Mutex<Vec<AsciiFaults>>>,
-    shutdown: Option<oneshot::Sender<()>>,
-    thread: Option<JoinHandle<()>>,
+    server: ServerThread,
 }
 
 impl AsciiServer {
     /// Start serving `boards` boards of `shared`, each on its own pseudo-terminal.
     pub(crate) fn start(shared: Arc<Shared>, boards: usize) -> Result<Self, PlantError> {
-        let (ready_tx, ready_rx) = mpsc::channel::<Result<Vec<PathBuf>, String>>();
-        let (shutdown_tx, shutdown_rx) = oneshot::channel::<()>();
         let faults = Arc::new(Mutex::new(vec![AsciiFaults::default(); boards]));
         let served = Arc::clone(&faults);
-        let thread = std::thread::Builder::new()
-            .name("plant-odrive-ascii".into())
-            .spawn(move || serve(&shared, &served, boards, &ready_tx, shutdown_rx))
-            .map_err(|source| PlantError::Thread {
-                what: "ODrive ASCII",
-                source,
-            })?;
-        let paths = match ready_rx.recv_timeout(READY_WAIT) {
-            Ok(Ok(paths)) => paths,
-            Ok(Err(reason)) => return Err(PlantError::Line(reason)),
-            Err(_) => {
-                return Err(PlantError::Line(format!(
-                    "the ODrive ASCII thread did not report its pseudo-terminals within {} s",
-                    READY_WAIT.as_secs()
-                )));
-            }
-        };
+        let (server, paths) = ServerThread::start(
+            "plant-odrive-ascii",
+            "ODrive ASCII",
+            move |ready, shutdown| async move {
+                serve(&shared, &served, boards, &ready, shutdown).await
+            },
+        )?;
         Ok(Self {
             paths,
             faults,
-            shutdown: Some(shutdown_tx),
-            thread: Some(thread),
+            server,
         })
     }
 
     /// Stop serving and join the thread; returns whether the thread panicked.
     pub(crate) fn stop(&mut self) -> bool {
-        if let Some(tx) = self.shutdown.take() {
-            let _ = tx.send(());
-        }
-        self.thread.take().is_some_and(|t| t.join().is_err())
+        self.server.stop()
     }
 }
 
-fn serve(
+async fn serve(
     shared: &Arc<Shared>,
     faults: &Arc<Mutex<Vec<AsciiFaults>>>,
     boards: usize,
-    ready: &mpsc::Sender<Result<Vec<PathBuf>, String>>,
+    ready: &Ready<Vec<PathBuf>>,
     shutdown: oneshot::Receiver<()>,
 ) {
-    let rt = match tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-    {
-        Ok(rt) => rt,
-        Err(e) => {
-            let _ = ready.send(Err(format!(
-                "tokio runtime for the ODrive ASCII ports: {e}"
-            )));
-            return;
-        }
-    };
-    rt.block_on(async {
-        let mut paths = Vec::with_capacity(boards);
-        let mut holds = Vec::with_capacity(boards);
-        let mut tasks = tokio::task::JoinSet::new();
-        for board in 0..boards {
-            let pair = match pty_pair() {
-                Ok(pair) => pair,
-                Err(e) => {
-                    let _ = ready.send(Err(e.to_string()));
-                    return;
-                }
-            };
-            paths.push(pair.path);
-            // The terminal end stays open, unread, so the device end never sees a hang-up
-            // while the runner has not opened the path yet.
-            holds.push(pair.host_end);
-            let (shared, faults) = (Arc::clone(shared), Arc::clone(faults));
-            // The plant's boards are ODrive v3.6 with firmware 0.5; the pty is the line.
-            tasks.spawn(board_line(
-                shared,
-                faults,
-                board,
-                Dialect::V05,
-                None,
-                pair.device_end,
-            ));
-        }
-        if ready.send(Ok(paths)).is_err() {
-            return;
-        }
-        let _ = shutdown.await;
-        tasks.abort_all();
-    });
+    let mut paths = Vec::with_capacity(boards);
+    let mut holds = Vec::with_capacity(boards);
+    let mut tasks = tokio::task::JoinSet::new();
+    for board in 0..boards {
+        let pair = match pty_pair() {
+            Ok(pair) => pair,
+            Err(e) => {
+                let _ = ready.send(Err(e.to_string()));
+                return;
+            }
+        };
+        paths.push(pair.path);
+        // The terminal end stays open, unread, so the device end never sees a hang-up
+        // while the runner has not opened the path yet.
+        holds.push(pair.host_end);
+        let (shared, faults) = (Arc::clone(shared), Arc::clone(faults));
+        // The plant's boards are ODrive v3.6 with firmware 0.5; the pty is the line.
+        tasks.spawn(board_line(
+            shared,
+            faults,
+            board,
+            Dialect::V05,
+            None,
+            pair.device_end,
+        ));
+    }
+    if ready.send(Ok(paths)).is_err() {
+        return;
+    }
+    let _ = shutdown.await;
+    tasks.abort_all();
 }
 
 impl BoardSlot<PlantSocket> for Shared {

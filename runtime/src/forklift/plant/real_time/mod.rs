@@ -36,6 +36,7 @@
 mod ascii;
 mod physics;
 mod serial;
+mod server_thread;
 mod socket;
 
 use std::path::Path;

@@ -142,6 +142,21 @@ fn start_with(
     spawn_run(&config, plant, devices, script, until)
 }
 
+/// Every one of the plant's four axes is in IDLE (the runner's shutdown reached each board).
+pub(super) fn assert_axes_idle(plant: &RealTimePlant) {
+    for node in 0..4u8 {
+        let id = drivebus_protocol::odrive::can::NodeId::new(node).expect("node id");
+        let state = plant
+            .with_board(node, |b| b.axis(id).map(|a| a.state()))
+            .expect("board");
+        assert_eq!(
+            state,
+            Some(drivebus_protocol::odrive::can::AxisState::Idle),
+            "node {node}"
+        );
+    }
+}
+
 /// Bring the machine of `config` up on `devices` (the plant's, on whatever wheel bus `B`),
 /// start the operator (if any) and run it on its own thread until `until`.
 pub(super) fn spawn_run<B: CanBus + Send + 'static>(
@@ -255,17 +270,7 @@ fn bring_up_then_a_rectangle_drive_through_the_udp_link_turns_the_wheels() {
     let (report, plant) =
         running.finish_with_plant("both amplifiers were on and the wheels turned");
     // The run ended in order: every axis sent to IDLE, both amplifiers servo off.
-    for node in 0..4u8 {
-        let id = drivebus_protocol::odrive::can::NodeId::new(node).expect("node id");
-        let state = plant
-            .with_board(node, |b| b.axis(id).map(|a| a.state()))
-            .expect("board");
-        assert_eq!(
-            state,
-            Some(drivebus_protocol::odrive::can::AxisState::Idle),
-            "node {node}"
-        );
-    }
+    assert_axes_idle(&plant);
     for station in [0, 1] {
         let on = plant
             .with_station(station, |st| st.servo().state().base_on)

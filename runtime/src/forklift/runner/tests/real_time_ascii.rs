@@ -9,7 +9,7 @@ use drivebus_drivers::odrive::ascii_link::AsciiLinkHealth;
 use drivebus_drivers::sim::odrive::AsciiFaults;
 
 use super::real_time::{
-    REPLY_START_TIMEOUT_MS, Running, Seen, Until, is_safety, spawn_run,
+    REPLY_START_TIMEOUT_MS, Running, Seen, Until, assert_axes_idle, is_safety, spawn_run,
     wheels_turning_with_both_servos_on, widened,
 };
 use crate::forklift::config::ForkliftConfig;
@@ -86,17 +86,7 @@ fn the_ascii_machine_brings_up_and_drives_on_mock_boards_over_ptys() {
     );
     assert!(report.odometry.path_m > 0.0, "{:?}", report.odometry);
     // The shutdown idled every axis over the link.
-    for node in 0..4u8 {
-        let id = drivebus_protocol::odrive::can::NodeId::new(node).expect("node id");
-        let state = plant
-            .with_board(node, |b| b.axis(id).map(|a| a.state()))
-            .expect("board");
-        assert_eq!(
-            state,
-            Some(drivebus_protocol::odrive::can::AxisState::Idle),
-            "node {node}"
-        );
-    }
+    assert_axes_idle(&plant);
     let c = health.total();
     assert!(c.replies > 0 && c.lines_sent > c.replies, "{c:?}");
     assert_eq!(c.garbled, 0, "{c:?}");
